@@ -15,9 +15,13 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m compileall -q src
 	touch $@ $(VENV)/.installed
 
+# Bytecode is compiled as a regular install would: with PYTHONDONTWRITEBYTECODE (set on some
+# machines) every start would otherwise compile the sources again (~60 ms of a 0.6 s run).
 demo: $(VENV)/.installed
+	$(BIN)/python -m compileall -q src
 	$(BIN)/forestnav run scenarios/square.yaml --out out/square
 
 lint: $(VENV)/.installed-test

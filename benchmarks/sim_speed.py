@@ -2,7 +2,8 @@
 
 Runs `forestnav run SCENARIO --json` as a fresh process several times and reports, per
 run, the simulated time over the process's wall time (the peer is the real clock: a
-ratio of 1 would be real time). Prints one JSON object.
+ratio of 1 would be real time). Prints one JSON object. The sources are byte-compiled
+first, as an install (or `make demo`) does, so that the figure is not a compiler's.
 
     .venv/bin/python benchmarks/sim_speed.py [--scenario scenarios/square.yaml] [--repeat 5]
 """
@@ -10,6 +11,7 @@ ratio of 1 would be real time). Prints one JSON object.
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import statistics
 import subprocess
@@ -25,6 +27,7 @@ def main() -> int:
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "square.yaml"))
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
+    compileall.compile_dir(str(ROOT / "src"), quiet=1)
     exe = Path(sys.executable).with_name("forestnav")
     ratios, walls, in_process = [], [], []
     sim_time = 0.0

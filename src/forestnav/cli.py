@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import os
 import pkgutil
@@ -67,5 +68,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
 
 
+def entry() -> None:
+    """The console script: `main`, then exit without the interpreter's last full garbage collection.
+
+    Everything is written and closed by then; freezing the heap skips a traversal of every object
+    that costs ~20 ms, a tenth of a simulated run's start-up and teardown.
+    """
+    code = main()
+    gc.freeze()
+    raise SystemExit(code)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

@@ -21,6 +21,8 @@ from forestnav.safety.supervisor import Action, StopReason
 
 @dataclass
 class MetricsRecorder:
+    """Accumulates the run's metrics tick by tick (the `forestnav run --json` contract)."""
+
     cte_m: list[float] = field(default_factory=list)
     distance_m: float = 0.0
     collisions: int = 0
@@ -70,8 +72,23 @@ class MetricsRecorder:
             "cte_mean_m": float(a.mean()),
             "cte_max_m": float(a.max()),
             "cte_var_m2": float(a.var()),
-            "cte_p95_m": float(np.percentile(a, 95)),
+            "cte_p95_m": percentile_linear(a, 95.0),
         }
+
+
+def percentile_linear(a: np.ndarray, q: float) -> float:
+    """np.percentile's default ('linear') method, bit for bit, without its ~14 ms import of numpy.ma."""
+    n = a.size
+    if n == 0:
+        raise ValueError("percentile of an empty array")
+    pos = q / 100.0 * (n - 1)
+    lo = math.floor(pos)
+    hi = min(lo + 1, n - 1)
+    part = np.partition(a, (lo, hi))
+    x0, x1 = float(part[lo]), float(part[hi])
+    t = pos - lo
+    diff = x1 - x0
+    return x1 - diff * (1.0 - t) if t >= 0.5 else x0 + diff * t  # numpy's _lerp, both branches
 
 
 def finite_or_none(x: float) -> float | None:

@@ -18,6 +18,7 @@ from forestnav.core.errors import GoalInObstacleError, NoPathError
 from forestnav.core.types import (
     ZERO_TWIST,
     EStop,
+    Imu,
     Measurement,
     ObstacleBox,
     ObstacleBoxes,
@@ -127,6 +128,8 @@ class Navigator:
 
     def _take(self, measurements: Sequence[Measurement]) -> None:
         for m in measurements:
+            if type(m) is Imu:  # most of every tick's list; nothing here for the navigator
+                continue
             if isinstance(m, EStop):
                 self._estop = m.pressed
                 self._reset = self._reset or m.reset

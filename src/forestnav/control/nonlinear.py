@@ -26,6 +26,8 @@ from forestnav.core.types import Reference, State, Twist
 
 @dataclass(frozen=True)
 class NonlinearConfig:
+    """Gains of the thesis's non-linear controller (§5.1.3)."""
+
     cte_kp_rad_per_m: float = 1.2  # correction angle per metre of cross-track error
     cte_ki_rad_per_m_s: float = 0.15
     cte_kd_rad_s_per_m: float = 0.0

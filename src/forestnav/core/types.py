@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 @dataclass(frozen=True, slots=True)
 class Pose2D:
+    """Position and heading in the local ENU frame (yaw CCW from east)."""
+
     x_m: float
     y_m: float
     yaw_rad: float
@@ -115,6 +117,8 @@ class ObstacleBox:
 
 @dataclass(frozen=True, slots=True)
 class ObstacleBoxes:
+    """One LiDAR clustering message: every box seen at t_s, in the sensor frame."""
+
     t_s: float
     boxes: tuple[ObstacleBox, ...]
 
@@ -133,6 +137,8 @@ class PersonDetection:
 
 @dataclass(frozen=True, slots=True)
 class PersonDetections:
+    """One people-detector message: every person seen at t_s."""
+
     t_s: float
     people: tuple[PersonDetection, ...]
 

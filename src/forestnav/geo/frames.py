@@ -1,9 +1,10 @@
-"""WGS84 <-> UTM <-> local frame, with pyproj.
+"""WGS84 <-> UTM <-> local frame.
 
 The local frame is the UTM grid shifted so that the datum is the origin: x along grid
 east, y along grid north, as the thesis did with utm_odometry_node. Grid north differs
 from true north by the meridian convergence (under 3 degrees inside a zone); the heading
-layer corrects for it with `convergence_rad`.
+layer corrects for it with `convergence_rad`. The projection is `forestnav.geo.utm`
+(Karney's series, checked against pyproj in the tests).
 """
 
 from __future__ import annotations
@@ -12,18 +13,17 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
-from pyproj import CRS, Proj, Transformer
+from forestnav.geo import utm
 
 
 def utm_epsg(lat_deg: float, lon_deg: float) -> int:
     """EPSG code of the WGS84 UTM zone that contains (lat, lon)."""
-    zone = int((lon_deg + 180.0) // 6.0) % 60 + 1
-    return (32600 if lat_deg >= 0.0 else 32700) + zone
+    return (32600 if lat_deg >= 0.0 else 32700) + utm.utm_zone(lon_deg)
 
 
 @dataclass(frozen=True)
 class LocalFrame:
-    """A local planar frame about a WGS84 datum."""
+    """A local planar frame about a WGS84 datum, in the datum's UTM zone."""
 
     lat0_deg: float
     lon0_deg: float
@@ -33,38 +33,36 @@ class LocalFrame:
         return utm_epsg(self.lat0_deg, self.lon0_deg)
 
     @cached_property
-    def _fwd(self) -> Transformer:
-        return Transformer.from_crs(CRS.from_epsg(4326), CRS.from_epsg(self.epsg), always_xy=True)
+    def _zone(self) -> tuple[int, bool]:
+        return utm.utm_zone(self.lon0_deg), self.lat0_deg < 0.0
 
     @cached_property
-    def _inv(self) -> Transformer:
-        return Transformer.from_crs(CRS.from_epsg(self.epsg), CRS.from_epsg(4326), always_xy=True)
+    def _origin(self) -> tuple[float, float, float]:
+        return utm.to_utm(self.lat0_deg, self.lon0_deg, *self._zone)
 
     @cached_property
     def origin_utm(self) -> tuple[float, float]:
-        e, n = self._fwd.transform(self.lon0_deg, self.lat0_deg)
-        return float(e), float(n)
+        e, n, _ = self._origin
+        return e, n
 
     @cached_property
     def convergence_rad(self) -> float:
         """Meridian convergence at the datum: angle from true north to grid north (positive east)."""
-        factors = Proj(CRS.from_epsg(self.epsg)).get_factors(self.lon0_deg, self.lat0_deg)
-        return math.radians(float(factors.meridian_convergence))
+        return self._origin[2]
 
     def to_utm(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        e, n = self._fwd.transform(lon_deg, lat_deg)
-        return float(e), float(n)
+        e, n, _ = utm.to_utm(lat_deg, lon_deg, *self._zone)
+        return e, n
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        e, n = self._fwd.transform(lon_deg, lat_deg)
-        e0, n0 = self.origin_utm
-        return float(e) - e0, float(n) - n0
+        e, n, _ = utm.to_utm(lat_deg, lon_deg, *self._zone)
+        e0, n0, _ = self._origin
+        return e - e0, n - n0
 
     def to_wgs84(self, x_m: float, y_m: float) -> tuple[float, float]:
         """Local (x, y) back to (lat_deg, lon_deg)."""
-        e0, n0 = self.origin_utm
-        lon, lat = self._inv.transform(x_m + e0, y_m + n0)
-        return float(lat), float(lon)
+        e0, n0, _ = self._origin
+        return utm.from_utm(x_m + e0, y_m + n0, *self._zone)
 
 
 def antenna_to_reference(

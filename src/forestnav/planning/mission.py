@@ -11,6 +11,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 
 from forestnav.control.common import MotionConfig, segment_frame
 from forestnav.core.angles import angle_diff
@@ -25,6 +26,8 @@ class Phase(enum.Enum):
 
 @dataclass(frozen=True)
 class MissionConfig:
+    """When a goal counts as reached."""
+
     goal_tolerance_m: float = 0.08  # a goal is reached when this close (or passed along the segment)
     pass_band_m: float = 1.0  # a passed goal counts only if the offset from the line is below this
 
@@ -35,6 +38,8 @@ class MissionConfig:
 
 @dataclass(frozen=True, slots=True)
 class MissionEvent:
+    """A mission transition, for the summary and the recorders."""
+
     kind: str  # "reached", "align_timeout", "aligned"
     goal_index: int
     t_s: float
@@ -61,6 +66,8 @@ class MissionExecutor:
         self.cfg = cfg
         self.motion = motion
         self.points = [start_xy, *waypoints]
+        # built once: the navigator and the metrics read the current segment several times a tick
+        self._segments = [Segment(x0, y0, x1, y1) for (x0, y0), (x1, y1) in pairwise(self.points)]
         self.goal_index = 0
         self.phase = Phase.ALIGN
         self.align_elapsed_s = 0.0
@@ -77,9 +84,8 @@ class MissionExecutor:
 
     @property
     def segment(self) -> Segment:
-        i = min(self.goal_index, self.goals_total - 1)
-        (x0, y0), (x1, y1) = self.points[i], self.points[i + 1]
-        return Segment(x0, y0, x1, y1)
+        segs = self._segments
+        return segs[min(self.goal_index, len(segs) - 1)]
 
     def target_yaw(self, state: State) -> float:
         seg = self.segment

@@ -18,6 +18,8 @@ from forestnav.core.types import Segment
 
 @dataclass
 class PathTracker:
+    """Which leg of a planned polyline the tractor is on, advanced as it drives."""
+
     path: list[tuple[float, float]]
     switch_m: float = 0.4  # move to the next leg this far before the current leg's end
     extend_m: float = 3.0  # a non-final leg is presented this much longer than it is

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from forestnav.core.types import ZERO_TWIST, FixMode, ObstacleBox, PersonDetection, State, Twist
 
@@ -40,6 +40,8 @@ class StopReason(enum.Enum):
 
 @dataclass(frozen=True)
 class SafetyConfig:
+    """Distances, speeds and timeouts of the safety gate."""
+
     person_stop_radius_m: float = 5.0  # no person may be this close while the machine moves
     person_stop_margin_m: float = 2.0  # stop this much farther out: detection latency, braking, a walking person
     person_slow_radius_m: float = 10.0  # between the stop distance and this, speed is capped
@@ -96,6 +98,8 @@ class SafetyInputs:
 
 @dataclass(frozen=True)
 class Decision:
+    """The gate's answer for one tick: what to do, the command to send and why."""
+
     action: Action
     cmd: Twist
     reason: StopReason | None = None
@@ -203,7 +207,8 @@ def decide(
     person_close = now_s if nearest <= cfg.person_stop_distance_m else memory.person_close_s
     degraded = state.valid and state.last_fix_t_s is not None and state.fix_mode < FixMode.RTK_FIXED
     degraded_since = (memory.degraded_since_s if memory.degraded_since_s is not None else now_s) if degraded else None
-    mem = replace(memory, estop_latched=latched, person_close_s=person_close, degraded_since_s=degraded_since)
+    # built directly rather than by dataclasses.replace, which costs ~5 us a call in this 20 Hz loop
+    mem = SafetyMemory(latched, person_close, degraded_since, memory.obstacle_held)
 
     if latched:
         return _stop(StopReason.ESTOP), mem
@@ -230,7 +235,7 @@ def decide(
         # followed by a slow restart cannot inch the machine towards the obstacle.
         probe_v = math.copysign(max(abs(cmd.v_mps), cfg.obstacle_release_speed_mps), cmd.v_mps)
         blocked = obstacle_ahead(inputs, cfg, probe_v if memory.obstacle_held else cmd.v_mps)
-        mem = replace(mem, obstacle_held=blocked)
+        mem = SafetyMemory(latched, person_close, degraded_since, blocked)
         if blocked:
             if cmd.w_radps != 0.0 and room_to_spin(inputs, cfg):  # no way forward; turn in place towards a detour
                 return Decision(Action.SLOW, Twist(0.0, cmd.w_radps), StopReason.OBSTACLE), mem

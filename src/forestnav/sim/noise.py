@@ -88,17 +88,33 @@ class PinkNoise:
         self._phi = np.zeros(octaves)
         self._scale = np.zeros(octaves)
         self._noise = np.zeros((0, axes, octaves))
+        self._states = np.zeros((0, axes, octaves))
+        self._out: list[list[float]] = []
         self._i = 0
 
+    def _run_block(self, start: int) -> None:
+        """Advance the processes over noise rows start.. of the block and keep each row's per-axis sums."""
+        state = self._state if start == 0 else self._states[start - 1]
+        phi, scale, noise, states = self._phi, self._scale, self._noise, self._states
+        for k in range(start, len(noise)):
+            state = phi * state + scale * noise[k]
+            states[k] = state
+        self._out[start:] = states[start:].sum(axis=2).tolist()
+
     def step(self, dt_s: float) -> list[float]:
-        if dt_s != self._dt:
+        if self._i >= len(self._noise):  # a new block: one draw, one pass, then plain list reads
+            if len(self._states):
+                self._state = self._states[-1].copy()
+            self._noise = self._rng.standard_normal((256, *self._state.shape))
+            self._states = np.empty_like(self._noise)
+            self._out = []
+            self._i = 0
+            self._dt = -1.0
+        if dt_s != self._dt:  # (re)compute the rest of the block with this period's coefficients
             self._dt = dt_s
             self._phi = np.exp(-dt_s / self._tau)
             self._scale = self._per * np.sqrt(1.0 - self._phi**2)
-        if self._i >= len(self._noise):
-            self._noise = self._rng.standard_normal((256, *self._state.shape))
-            self._i = 0
-        self._state = self._phi * self._state + self._scale * self._noise[self._i]
+            self._run_block(self._i)
+        out = self._out[self._i]
         self._i += 1
-        out: list[float] = self._state.sum(axis=1).tolist()
         return out

@@ -26,7 +26,6 @@ from forestnav.planning.base import PLANNERS, Planner
 from forestnav.plugins import load_plugins
 from forestnav.safety.supervisor import Action, footprint_corners, point_in_polygon
 from forestnav.sensing.calibration import MagCalibration
-from forestnav.sim.link import SimulatedLink
 from forestnav.sim.scenario import Scenario
 from forestnav.sim.sensors import GnssModel, ImuModel, LidarModel, MagModel, PeopleSensorModel
 from forestnav.sim.tractor import TractorModel
@@ -63,6 +62,8 @@ class Trace:
 
 @dataclass
 class RunResult:
+    """What a run leaves: the summary, the trace, the scenario and its segments."""
+
     summary: dict[str, Any]
     trace: Trace
     scenario: Scenario
@@ -185,9 +186,11 @@ def simulate(
     t_cfg = scenario.tractor
     stop_radius = scenario.safety.person_stop_radius_m
     link_faults = scenario.faults.link_loss
-    link = (
-        SimulatedLink(0.0, lambda t_s: any(f.active(t_s) for f in link_faults)) if scenario.serial_link else None
-    )
+    link = None
+    if scenario.serial_link:  # imported here: the wire, protocol and emulator cost ~25 ms of start-up
+        from forestnav.sim.link import SimulatedLink
+
+        link = SimulatedLink(0.0, lambda t_s: any(f.active(t_s) for f in link_faults))
     mag_faults = scenario.faults.mag_disturbance
     terrain = scenario.terrain
     flat = terrain.flat
@@ -332,8 +335,9 @@ def _trace(trace: Trace, tick: Tick, pose: Pose2D, v_mps: float) -> None:
     trace.v_mps.append(v_mps)
     trace.left_level.append(tick.levels.left)
     trace.right_level.append(tick.levels.right)
-    trace.phase.append(tick.phase.value)
-    trace.action.append(tick.action.value)
-    trace.reason.append(tick.reason.value if tick.reason is not None else "")
+    # _value_ is what Enum.value returns, without the descriptor call (1280 ticks x 3 a run)
+    trace.phase.append(tick.phase._value_)
+    trace.action.append(tick.action._value_)
+    trace.reason.append(tick.reason._value_ if tick.reason is not None else "")
     trace.goal_index.append(tick.goal_index)
     trace.fix_mode.append(int(tick.state.fix_mode))

@@ -53,12 +53,16 @@ DEFAULT_ESTIMATOR = "ekf"
 
 @dataclass(frozen=True)
 class GnssEvent:
+    """From t_s on, the GNSS fix is of this mode."""
+
     t_s: float
     mode: FixMode
 
 
 @dataclass(frozen=True)
 class EStopEvent:
+    """An e-stop press, its release and the operator's reset."""
+
     t_s: float  # pressed
     duration_s: float  # released this long after
     reset_delay_s: float = 0.0  # the operator presses reset this long after the release
@@ -81,12 +85,16 @@ class TimedFault:
 
 @dataclass(frozen=True)
 class Faults:
+    """Injected faults: magnetic disturbances and serial-link losses."""
+
     mag_disturbance: tuple[TimedFault, ...] = ()
     link_loss: tuple[TimedFault, ...] = ()
 
 
 @dataclass(frozen=True)
 class Scenario:
+    """A validated scenario file (the contract in DESIGN.md)."""
+
     name: str
     source: str
     start: Pose2D

@@ -43,6 +43,8 @@ class GnssNoiseConfig:
 
 @dataclass(frozen=True)
 class ImuConfig:
+    """Simulated gyro and accelerometer: rate, noise and biases."""
+
     rate_hz: float = 100.0
     gyro_noise_radps: float = 0.003  # white, per sample
     gyro_bias_radps: float = 0.004  # 1-sigma of the turn-on bias, per axis
@@ -71,6 +73,8 @@ class MagConfig:
 
 @dataclass(frozen=True)
 class LidarConfig:
+    """Simulated LiDAR clustering node: rate, range, mount and noise."""
+
     rate_hz: float = 10.0
     range_m: float = 15.0
     mount_fwd_m: float = 0.9  # sensor origin in the body frame
@@ -82,6 +86,8 @@ class LidarConfig:
 
 @dataclass(frozen=True)
 class PeopleSensorConfig:
+    """Simulated depth camera + person detector: rate, range, noise and misses."""
+
     rate_hz: float = 10.0
     range_m: float = 12.0  # detection range of the depth camera + detector
     position_noise_m: float = 0.1
@@ -90,6 +96,8 @@ class PeopleSensorConfig:
 
 @dataclass(frozen=True)
 class SensorsConfig:
+    """Every simulated sensor of the box."""
+
     gnss_rate_hz: float = 10.0
     antenna_fwd_m: float = -0.6  # antenna lever arm in the body frame (thesis: about 1 m off centre)
     antenna_left_m: float = 0.8
@@ -119,8 +127,9 @@ class GnssModel:
     def sample(self, t_s: float, dt_s: float, x_m: float, y_m: float, yaw_rad: float, mode: FixMode) -> GnssFix | None:
         n = self.cfg.gnss_noise
         # The error processes run in every mode so a mode change does not reset their history.
-        bx, by = (b.step(dt_s) for b in self._float_bias)
-        wx, wy = (w.step(dt_s) for w in self._walk)
+        fb, walk = self._float_bias, self._walk
+        bx, by = fb[0].step(dt_s), fb[1].step(dt_s)
+        wx, wy = walk[0].step(dt_s), walk[1].step(dt_s)
         if mode == FixMode.NONE:
             return None
         ax, ay = reference_to_antenna(x_m, y_m, yaw_rad, self.cfg.antenna_fwd_m, self.cfg.antenna_left_m)
@@ -175,10 +184,16 @@ class ImuModel:
             self._since_bias_s = 0.0
         b, n, ao = self._bias, self._rows(), self._accel_offset
         gn, an = c.gyro_noise_radps, c.accel_noise_mps2
+        g = GRAVITY_MPS2
+        if not (roll_rad or pitch_rad or roll_rate_radps or pitch_rate_radps):  # level ground: no trig needed
+            return Imu(
+                t_s,
+                (b[0] + gn * n[0], b[1] + gn * n[1], w_radps + b[2] + gn * n[2]),
+                (accel_fwd_mps2 + ao[0] + an * n[3], v_mps * w_radps + ao[1] + an * n[4], g + ao[2] + an * n[5]),
+            )
         # Specific force: forward and centripetal acceleration plus gravity's reaction seen in the tilted body.
         sr, cr = math.sin(roll_rad), math.cos(roll_rad)
         sp, cp = math.sin(pitch_rad), math.cos(pitch_rad)
-        g = GRAVITY_MPS2
         return Imu(
             t_s=t_s,
             gyro_radps=(
@@ -220,13 +235,19 @@ class MagModel:
             sr, cr = math.sin(roll_rad), math.cos(roll_rad)
             x1, z1 = cp * lx - sp * lz, sp * lx + cp * lz
             lx, ly, lz = x1, cr * ly + sr * z1, -sr * ly + cr * z1
-        b = (lx + self._extra[0], ly + self._extra[1], lz + self._extra[2])
-        s, h, g = c.soft_iron, c.hard_iron_ut, self._g
-        pink = self._pink.step(dt_s)
-        out = tuple(
-            s[i][0] * b[0] + s[i][1] * b[1] + s[i][2] * b[2] + h[i] + pink[i] + c.white_noise_ut * g() for i in range(3)
+        ex = self._extra
+        b0, b1, b2 = lx + ex[0], ly + ex[1], lz + ex[2]
+        s, h, g, wn = c.soft_iron, c.hard_iron_ut, self._g, c.white_noise_ut
+        p0, p1, p2 = self._pink.step(dt_s)
+        s0, s1, s2 = s
+        return MagField(
+            t_s=t_s,
+            field_ut=(
+                s0[0] * b0 + s0[1] * b1 + s0[2] * b2 + h[0] + p0 + wn * g(),
+                s1[0] * b0 + s1[1] * b1 + s1[2] * b2 + h[1] + p1 + wn * g(),
+                s2[0] * b0 + s2[1] * b1 + s2[2] * b2 + h[2] + p2 + wn * g(),
+            ),
         )
-        return MagField(t_s=t_s, field_ut=(out[0], out[1], out[2]))
 
 
 class LidarModel:
