@@ -25,7 +25,7 @@ def test_forward_matches_pyproj_to_a_micrometre_across_all_zones() -> None:
         zone, south = utm.utm_zone(lon), lat < 0.0
         fwd = Transformer.from_crs(4326, utm_epsg(lat, lon), always_xy=True)
         e_ref, n_ref = fwd.transform(lon, lat)
-        e, n, _ = utm.to_utm(lat, lon, zone, south)
+        e, n = utm.to_utm(lat, lon, zone, south)
         worst = max(worst, math.hypot(e - e_ref, n - n_ref))
     assert worst < 1e-6
 
@@ -50,7 +50,7 @@ def test_meridian_convergence_matches_pyproj_factors() -> None:
     worst = 0.0
     for lat, lon in _points(rng, 200):
         factors = Proj(CRS.from_epsg(utm_epsg(lat, lon))).get_factors(lon, lat)
-        _, _, gamma = utm.to_utm(lat, lon, utm.utm_zone(lon), lat < 0.0)
+        gamma = utm.convergence_rad(lat, lon, utm.utm_zone(lon))
         worst = max(worst, abs(gamma - math.radians(factors.meridian_convergence)))
     assert worst < 1e-9
 
@@ -67,6 +67,7 @@ def test_local_frame_round_trips_to_ten_nanometres_over_five_kilometres(lat0: fl
 
 def test_one_degree_of_latitude_at_the_equator_is_the_known_meridian_arc() -> None:
     # WGS84 meridian arc 0 -> 1 deg N is 110574.389 m; UTM scales it by k0 on the central meridian
-    _, n, gamma = utm.to_utm(1.0, 3.0, 31, False)
+    e, n = utm.to_utm(1.0, 3.0, 31, False)
     assert n == pytest.approx(0.9996 * 110574.3886, abs=1e-3)
-    assert gamma == 0.0
+    assert e == 500000.0
+    assert utm.convergence_rad(1.0, 3.0, 31) == 0.0

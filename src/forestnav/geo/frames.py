@@ -37,31 +37,25 @@ class LocalFrame:
         return utm.utm_zone(self.lon0_deg), self.lat0_deg < 0.0
 
     @cached_property
-    def _origin(self) -> tuple[float, float, float]:
-        return utm.to_utm(self.lat0_deg, self.lon0_deg, *self._zone)
-
-    @cached_property
     def origin_utm(self) -> tuple[float, float]:
-        e, n, _ = self._origin
-        return e, n
+        return utm.to_utm(self.lat0_deg, self.lon0_deg, *self._zone)
 
     @cached_property
     def convergence_rad(self) -> float:
         """Meridian convergence at the datum: angle from true north to grid north (positive east)."""
-        return self._origin[2]
+        return utm.convergence_rad(self.lat0_deg, self.lon0_deg, self._zone[0])
 
     def to_utm(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        e, n, _ = utm.to_utm(lat_deg, lon_deg, *self._zone)
-        return e, n
+        return utm.to_utm(lat_deg, lon_deg, *self._zone)
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        e, n, _ = utm.to_utm(lat_deg, lon_deg, *self._zone)
-        e0, n0, _ = self._origin
+        e, n = utm.to_utm(lat_deg, lon_deg, *self._zone)
+        e0, n0 = self.origin_utm
         return e - e0, n - n0
 
     def to_wgs84(self, x_m: float, y_m: float) -> tuple[float, float]:
         """Local (x, y) back to (lat_deg, lon_deg)."""
-        e0, n0, _ = self._origin
+        e0, n0 = self.origin_utm
         return utm.from_utm(x_m + e0, y_m + n0, *self._zone)
 
 

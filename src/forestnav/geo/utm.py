@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import cmath
 import math
+import sys
 
 # WGS84
 A_M = 6378137.0
@@ -61,43 +62,70 @@ def _conformal_tau(tau: float) -> float:
     return tau * math.hypot(1.0, sigma) - sigma * math.hypot(1.0, tau)
 
 
+_TAU_TOL = math.sqrt(sys.float_info.epsilon) / 10.0  # Newton is quadratic: after a step this small, the error is ~1e-18
+
+
 def _geodetic_tau(tau_p: float) -> float:
-    """Inverse of `_conformal_tau` by Newton's method (eqs. 19-21); converges in 2-3 steps."""
+    """Inverse of `_conformal_tau` by Newton's method (eqs. 19-21; tolerance as GeographicLib's Math::tauf)."""
     tau = tau_p / (1.0 - _E2)  # a start within ~1e-3 of the root for all latitudes
     for _ in range(5):
         tp = _conformal_tau(tau)
         d = (tau_p - tp) / math.hypot(1.0, tp) * (1.0 + (1.0 - _E2) * tau * tau) / ((1.0 - _E2) * math.hypot(1.0, tau))
         tau += d
-        if abs(d) < 1e-14 * max(1.0, abs(tau)):
+        if abs(d) < _TAU_TOL * max(1.0, abs(tau)):
             break
     return tau
 
 
-def _clenshaw(coeffs: tuple[float, ...], two_zeta: complex) -> tuple[complex, complex]:
-    """(sum a_j sin(j*2z), sum j*a_j cos(j*2z)) for complex 2z by Clenshaw's recurrence (Karney 2011, sec. 6)."""
+_JALPHA = tuple(j * a for j, a in enumerate(_ALPHA, start=1))
+
+
+def _clenshaw(coeffs: tuple[float, ...], two_zeta: complex) -> complex:
+    """sum_j a_j sin(j * 2z) for complex 2z by Clenshaw's recurrence (Karney 2011, sec. 6), 6 terms unrolled."""
     c = 2.0 * cmath.cos(two_zeta)
-    b1 = b2 = 0j
-    d1 = d2 = 0j
-    for j in range(len(coeffs), 0, -1):
-        b1, b2 = coeffs[j - 1] + c * b1 - b2, b1
-        d1, d2 = j * coeffs[j - 1] + c * d1 - d2, d1
-    return b1 * cmath.sin(two_zeta), d1 * 0.5 * c - d2
+    a1, a2, a3, a4, a5, a6 = coeffs
+    b5 = a5 + c * a6
+    b4 = a4 + c * b5 - a6
+    b3 = a3 + c * b4 - b5
+    b2 = a2 + c * b3 - b4
+    b1 = a1 + c * b2 - b3
+    return b1 * cmath.sin(two_zeta)
 
 
-def to_utm(lat_deg: float, lon_deg: float, zone: int, south: bool) -> tuple[float, float, float]:
-    """(easting_m, northing_m, convergence_rad) in `zone`; convergence is grid north's angle east of true north."""
+def _clenshaw_cos(coeffs: tuple[float, ...], two_zeta: complex) -> complex:
+    """sum_j a_j cos(j * 2z), the same recurrence."""
+    c = 2.0 * cmath.cos(two_zeta)
+    a1, a2, a3, a4, a5, a6 = coeffs
+    b5 = a5 + c * a6
+    b4 = a4 + c * b5 - a6
+    b3 = a3 + c * b4 - b5
+    b2 = a2 + c * b3 - b4
+    b1 = a1 + c * b2 - b3
+    return b1 * 0.5 * c - b2
+
+
+def _forward(lat_deg: float, lon_deg: float, zone: int) -> tuple[complex, float, float, float]:
+    """zeta' = xi' + i eta' (eqs. 7-8), with tau' and cos, sin of the longitude from the central meridian."""
     lam = math.remainder(math.radians(lon_deg - central_meridian_deg(zone)), 2.0 * math.pi)
     phi = math.radians(lat_deg)
     tau_p = _conformal_tau(math.tan(phi)) if abs(lat_deg) < 90.0 else math.copysign(math.inf, phi)
     cl, sl = math.cos(lam), math.sin(lam)
-    zeta_p = complex(math.atan2(tau_p, cl), math.asinh(sl / math.hypot(tau_p, cl)))  # xi' + i eta'
-    s, d = _clenshaw(_ALPHA, 2.0 * zeta_p)
-    zeta = zeta_p + s
-    deriv = 1.0 + 2.0 * d  # d zeta / d zeta' = p' - i q'
-    gamma = math.atan2(tau_p * sl, math.hypot(1.0, tau_p) * cl) - math.atan2(deriv.imag, deriv.real)  # eqs. (10)-(11)
-    easting = FALSE_EASTING_M + K0 * _A_RECT * zeta.imag
+    return complex(math.atan2(tau_p, cl), math.asinh(sl / math.hypot(tau_p, cl))), tau_p, cl, sl
+
+
+def to_utm(lat_deg: float, lon_deg: float, zone: int, south: bool) -> tuple[float, float]:
+    """(easting_m, northing_m) of a point in `zone`."""
+    zeta_p, _, _, _ = _forward(lat_deg, lon_deg, zone)
+    zeta = zeta_p + _clenshaw(_ALPHA, 2.0 * zeta_p)  # eq. (11)
     northing = K0 * _A_RECT * zeta.real + (FALSE_NORTHING_SOUTH_M if south else 0.0)
-    return easting, northing, gamma
+    return FALSE_EASTING_M + K0 * _A_RECT * zeta.imag, northing
+
+
+def convergence_rad(lat_deg: float, lon_deg: float, zone: int) -> float:
+    """Meridian convergence: grid north's angle east of true north (eqs. 9-10 and the series' derivative)."""
+    zeta_p, tau_p, cl, sl = _forward(lat_deg, lon_deg, zone)
+    deriv = 1.0 + 2.0 * _clenshaw_cos(_JALPHA, 2.0 * zeta_p)  # d zeta / d zeta' = p' - i q'
+    return math.atan2(tau_p * sl, math.hypot(1.0, tau_p) * cl) - math.atan2(deriv.imag, deriv.real)
 
 
 def from_utm(easting_m: float, northing_m: float, zone: int, south: bool) -> tuple[float, float]:
@@ -106,7 +134,7 @@ def from_utm(easting_m: float, northing_m: float, zone: int, south: bool) -> tup
         (northing_m - (FALSE_NORTHING_SOUTH_M if south else 0.0)) / (K0 * _A_RECT),
         (easting_m - FALSE_EASTING_M) / (K0 * _A_RECT),
     )
-    zeta_p = zeta - _clenshaw(_BETA, 2.0 * zeta)[0]
+    zeta_p = zeta - _clenshaw(_BETA, 2.0 * zeta)
     she = math.sinh(zeta_p.imag)
     cxi = math.cos(zeta_p.real)
     tau_p = math.sin(zeta_p.real) / math.hypot(she, cxi)
