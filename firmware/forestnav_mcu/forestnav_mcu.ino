@@ -9,9 +9,12 @@
 //
 // Safety: outputs start at zero, and are forced back to zero when no valid command
 // has arrived for WATCHDOG_TIMEOUT_MS. Heartbeats keep the link alive but do not
-// hold the outputs.
+// hold the outputs. The AVR hardware watchdog resets the chip if loop() stops running
+// (a hang in this code would otherwise freeze the last outputs); after any reset the
+// outputs are zero until the host's first valid command.
 
 #include <Arduino.h>
+#include <avr/wdt.h>
 #include <string.h>
 
 // ---------------------------------------------------------------- shared constants
@@ -86,6 +89,33 @@ static uint16_t cnt_truncated = 0;
 static uint16_t cnt_out_of_order = 0;
 static uint16_t cnt_bad_payload = 0;
 static uint16_t cnt_watchdog_trips = 0;
+
+// ---------------------------------------------------------------- hardware watchdog (AVR WDT)
+// After a watchdog reset the WDT stays enabled at its shortest period (about 15 ms) and
+// WDRF in MCUSR keeps it so until cleared (ATmega2560 datasheet, "Watchdog Timer"; avr-libc
+// <avr/wdt.h>): it must be switched off before the Arduino core's init() and setup(), or
+// the board resets again before setup() runs, forever. So the cause is saved and the WDT
+// disabled in .init3, before the C runtime clears .bss; setup() enables it again.
+// A bootloader that runs first must disable it too (current Mega 2560 bootloaders do; old
+// ones loop in the bootloader after a watchdog reset) and may clear MCUSR, in which case
+// reset_flags reads 0. The protocol has no reset-cause field, so it is not sent: a reboot
+// shows on the host as uptime restarting and the watchdog state back to IDLE.
+#if defined(__AVR__)
+#define FNAV_NOINIT __attribute__((section(".noinit")))
+#define FNAV_EARLY_INIT __attribute__((naked, used, section(".init3")))
+#else  // host build (tests/actuation/test_link_firmware.py): the harness calls it before setup()
+#define FNAV_NOINIT
+#define FNAV_EARLY_INIT
+#endif
+
+uint8_t reset_flags FNAV_NOINIT;  // MCUSR as found at reset (.noinit: the C runtime must not zero it)
+
+void watchdog_early_init(void) FNAV_EARLY_INIT;
+void watchdog_early_init(void) {
+  reset_flags = MCUSR;
+  MCUSR = 0;  // WDRF first: while it is set, WDE cannot be cleared
+  wdt_disable();
+}
 
 // ---------------------------------------------------------------- CRC-16/CCITT-FALSE
 // Bitwise, not table-driven: 512 bytes of table are not worth it at 40-byte frames.
@@ -273,12 +303,20 @@ void setup() {
   pinMode(RIGHT_PWM_PIN, OUTPUT);
   pinMode(RIGHT_DIR_PIN, OUTPUT);
   apply_outputs(0, 0);  // zero before the serial port can deliver anything
+  // WDTO_250MS: a healthy loop() pass takes well under 1 ms (it drains at most the 64-byte
+  // RX buffer and queues one 33-byte telemetry frame), and a hung sketch must stop driving
+  // within the 500 ms (WATCHDOG_TIMEOUT_MS) the output watchdog promises for a silent host.
+  // It is the longest WDT period below 500 ms; WDTO_500MS itself could overshoot with the
+  // 128 kHz WDT oscillator's spread. A reset leaves the pins in high impedance: the motor
+  // drivers' inputs need pull-downs to read that as zero.
+  wdt_enable(WDTO_250MS);
   Serial.begin(BAUD_RATE);
   boot_ms = millis();
   last_telemetry_ms = boot_ms;
 }
 
 void loop() {
+  wdt_reset();  // once per pass: only a loop() that stops running lets the WDT expire
   unsigned long now = millis();
   while (Serial.available() > 0) receive_byte((uint8_t)Serial.read(), now);
 

@@ -56,3 +56,35 @@ def test_cli_bad_step_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> 
     assert main(["calibrate-drive", str(SQUARE), "--step", "0"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--step" in err[0]
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        ([], "give SCENARIO to calibrate the simulator, or --port and --gnss"),
+        ([str(SQUARE), "--port", "/dev/ttyACM0"], "not both"),
+        (["--port", "/dev/ttyACM0", "--yes-the-area-is-clear"], "--port needs --gnss URL"),
+        ([str(SQUARE), "--gnss", "tcp://127.0.0.1:1", "--datum", "40,-8"], "--gnss, --datum only apply to the machine"),
+        ([str(SQUARE), "--yes-the-area-is-clear"], "--yes-the-area-is-clear only apply to the machine"),
+        (["--port", "/dev/ttyACM0", "--gnss", "tcp://127.0.0.1:1", "--seed", "2"], "--seed only applies"),
+        (["--port", "/dev/ttyACM0", "--gnss", "tcp://127.0.0.1:1"],
+         "clear the area, then pass --yes-the-area-is-clear"),
+        (["--port", "/dev/ttyACM0", "--gnss", "tcp://127.0.0.1:1", "--datum", "40.2", "--yes-the-area-is-clear"],
+         "--datum must be two numbers"),
+        (["--port", "/dev/ttyACM0", "--gnss", "tcp://127.0.0.1:1", "--datum", "140,-8", "--yes-the-area-is-clear"],
+         "is not a latitude,longitude"),
+        (["--port", "/nonexistent/ttyACM9", "--gnss", "tcp://127.0.0.1:1", "--yes-the-area-is-clear"],
+         "cannot open serial port '/nonexistent/ttyACM9'"),
+    ],
+)
+def test_cli_bad_machine_combinations_are_one_line_exit_2(
+        capsys: pytest.CaptureFixture[str], argv: list[str], fragment: str) -> None:
+    assert main(["calibrate-drive", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and fragment in err[0], err
+
+
+def test_cli_without_the_clear_flag_opens_nothing(capsys: pytest.CaptureFixture[str]) -> None:
+    # the port does not exist: refusing on the flag first proves nothing was opened (or moved)
+    assert main(["calibrate-drive", "--port", "/nonexistent/ttyACM9", "--gnss", "tcp://127.0.0.1:1"]) == 2
+    assert "cannot open" not in capsys.readouterr().err
