@@ -212,3 +212,33 @@ def test_link_config_rejects_heartbeat_slower_than_timeout() -> None:
         LinkConfig(link_timeout_s=0.2, heartbeat_interval_s=0.2)
     with pytest.raises(ConfigError, match=re.escape("link.link_timeout_s must be > 0")):
         LinkConfig(link_timeout_s=0.0)
+
+
+def test_a_microcontroller_reboot_mid_run_is_reported_and_holds_the_link_lost_for_a_timeout(
+        pair: tuple[SerialLink, PtyEmulatorRunner]) -> None:
+    link, runner = pair
+    for i in range(41):  # up to t = 2.00 s, uptime 2000 ms
+        assert tick(link, runner, i).ok
+    runner.emulator = FirmwareEmulator()  # brown-out or the AVR watchdog: it boots again at 2.05 s
+    states = {i: tick(link, runner, i) for i in range(41, 60)}
+    # its first frames carry sequence numbers the host has seen: rejected until the numbering catches up
+    assert states[46].state is LinkState.UP and states[46].decoder.out_of_order == 8
+    first = states[47]  # 2.35 s: the first telemetry accepted says 300 ms of uptime
+    assert first.state is LinkState.LOST and first.mcu_restarts == 1
+    assert first.reason == "microcontroller restarted (uptime 2000 ms, then 300 ms)"
+    assert all(states[i].state is LinkState.LOST for i in range(47, 53))  # held for link_timeout_s
+    assert all(states[i].state is LinkState.UP for i in range(54, 60))
+    assert states[59].mcu_restarts == 1 and states[59].loss_events == 1
+    assert runner.emulator.applied == levels_of(59)
+
+
+@pytest.mark.parametrize(
+    ("old_ms", "new_ms", "restarted"),
+    [(100_000, 50, True), (2000, 300, True), (2000, 2100, False), (2000, 2000, False),
+     (2**32 - 10, 5, False),  # millis() wrapped after 49.7 days
+     (5, 2**32 - 10, True)],
+)
+def test_uptime_going_back_is_a_restart_but_the_millis_wrap_is_not(old_ms: int, new_ms: int, restarted: bool) -> None:
+    from forestnav.actuation.link import uptime_went_back
+
+    assert uptime_went_back(old_ms, new_ms) is restarted

@@ -66,6 +66,7 @@ class LinkStatus:
     missed_acks: int  # frames overtaken by a later ack, i.e. lost on the way
     loss_events: int
     decoder: p.DecoderCounters  # host-side reject counters for frames from the microcontroller
+    mcu_restarts: int = 0  # times the telemetry's uptime went back: the microcontroller rebooted
 
     @property
     def ok(self) -> bool:
@@ -76,6 +77,11 @@ class LinkStatus:
     def applied(self) -> TrackLevels | None:
         """Levels the microcontroller reported it is driving, from the latest telemetry."""
         return None if self.telemetry is None else self.telemetry.applied
+
+
+def uptime_went_back(old_ms: int, new_ms: int) -> bool:
+    """The uptime counter ran backwards: a restart, not the 2**32 ms wrap of millis() (49.7 days)."""
+    return (new_ms - old_ms) % 2**32 >= 2**31
 
 
 class SerialLink:
@@ -104,6 +110,9 @@ class SerialLink:
         self._unexpected_acks = 0
         self._invalid_messages = 0
         self._loss_events = 0
+        self._mcu_restarts = 0
+        self._restart_s: float | None = None  # host time a reboot was seen; LOST for link_timeout_s after
+        self._restart_note = ""
 
     @classmethod
     def open(cls, url: str, now_s: float, config: LinkConfig | None = None) -> SerialLink:
@@ -159,6 +168,7 @@ class SerialLink:
             missed_acks=self._missed,
             loss_events=self._loss_events,
             decoder=self._decoder.counters,
+            mcu_restarts=self._mcu_restarts,
         )
 
     def require_up(self, now_s: float) -> LinkStatus:
@@ -219,6 +229,8 @@ class SerialLink:
             if isinstance(msg, p.Ack):
                 self._on_ack(msg)
             elif isinstance(msg, p.Telemetry):
+                if self._telemetry is not None and uptime_went_back(self._telemetry.uptime_ms, msg.uptime_ms):
+                    self._on_restart(self._telemetry.uptime_ms, msg.uptime_ms, now_s)
                 self._telemetry = msg
                 self._telemetry_received += 1
 
@@ -238,11 +250,22 @@ class SerialLink:
         else:
             self._nacked += 1
 
+    def _on_restart(self, old_ms: int, new_ms: int, now_s: float) -> None:
+        # A reboot (brown-out, the AVR watchdog) mid-run is a fault even though commands go through
+        # again at once: report it and hold the link LOST for a timeout so the machine stops and
+        # the navigator restarts from rest instead of carrying on as if nothing happened.
+        self._mcu_restarts += 1
+        self._restart_s = now_s
+        self._restart_note = f"microcontroller restarted (uptime {old_ms} ms, then {new_ms} ms)"
+        self._decoder.reset_sequence()  # its frame numbering starts again at 0
+
     def _evaluate(self, now_s: float) -> None:
         timeout = self.config.link_timeout_s
         reason = ""
         if self._write_error is not None or self._read_error is not None:
             reason = self._write_error or self._read_error or ""
+        elif self._restart_s is not None and now_s - self._restart_s < timeout:
+            reason = self._restart_note
         elif self._last_rx_s is None:
             if now_s - self._start_s >= timeout:
                 reason = f"no frame from the microcontroller {now_s - self._start_s:.3f} s after opening"
