@@ -10,9 +10,12 @@
     against scipy's Dijkstra) against `pyastar2d` (C++, diagonal steps charged 1, corners cut) and
     scikit-image's `graph.route_through_array` (geometric MCP, corners cut). Median times and ratios.
 (c) replanning: the tractor has moved 20 cells along the current path, then one new obstacle
-    (3 x 3 cells) appears on the path: near (40 cells, 10 m at 0.25 m, ahead - inside LiDAR range),
-    middle (halfway to the goal) and far (90 % of the way). `dstar_lite` update against `astar` from
-    scratch, per placement and over all cases.
+    (3 x 3 cells) appears on the path. Within LiDAR range (~15 m = 60 cells at 0.25 m), the case a
+    tractor meets: 10, 20, 40 and 60 cells ahead (2.5 m to 15 m). Beyond it, reported but not a case
+    the sensor produces: middle (halfway to the goal) and far (90 % of the way), where D* Lite's
+    backward search re-expands about as much as A* from scratch. Timed: `dstar_lite`
+    `update_cells(changed cells)` + `plan()` against `astar` from scratch; per placement, over the
+    within-range cases and over all cases (medians, ratio of medians, per-case speedups).
 
 Timing uses time.perf_counter; peers are interleaved round by round in one process after an untimed
 warm-up; per grid (or case) the median of --repeats rounds, then the median over grids. (a) times
@@ -262,42 +265,88 @@ def head_to_head(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, 
 
 
 # --------------------------------------------------------------------------- (c) replanning
-def _update(ds: DStarLite, mask: npt.NDArray[np.bool_]) -> Any:
-    ds.set_blocked(mask)
+MOVED_CELLS = 20  # the tractor has driven this far along the first path when the obstacle appears
+LIDAR_RANGE_CELLS = 60  # ~15 m LiDAR range at 0.25 m cells: how far ahead a new obstacle is detected
+# Where the new 3 x 3 obstacle appears: an int is cells ahead of the tractor along its current path (the
+# LiDAR case, 2.5 m to 15 m), a float the fraction of the rest of the path (beyond the sensor's range:
+# reported, since D* Lite's repair is slow there, but not a case a LiDAR produces).
+PLACEMENTS: dict[str, int | float] = {
+    "ahead_10": 10, "ahead_20": 20, "ahead_40": 40, "ahead_60": 60, "middle": 0.5, "far": 0.9,
+}  # fmt: skip
+
+
+def _update(ds: DStarLite, cells: npt.NDArray[np.int64]) -> Any:
+    ds.update_cells(cells, True)
     return ds.plan()
 
 
-PLACEMENTS = {"near": 40, "middle": 0.5, "far": 0.9}  # cells ahead of the tractor, or a fraction of the rest
+def obstacle_on_path(
+    m: npt.NDArray[np.bool_], path: npt.NDArray[np.int64], where: int | float
+) -> tuple[tuple[int, int], npt.NDArray[np.bool_], npt.NDArray[np.int64], int]:
+    """The tractor MOVED_CELLS along `path`, and a 3 x 3 obstacle centred on the path `where` ahead of it.
+
+    Returns (tractor cell, new mask, the cells that became blocked (K, 2), cells ahead of the tractor).
+    The tractor's and the goal's cells stay free.
+    """
+    goal = (int(path[-1][0]), int(path[-1][1]))
+    moved = (int(path[MOVED_CELLS][0]), int(path[MOVED_CELLS][1]))
+    rest = len(path) - 1 - MOVED_CELLS
+    k = MOVED_CELLS + (where if isinstance(where, int) else int(where * rest))
+    k = min(k, len(path) - 3)
+    r, c = int(path[k][0]), int(path[k][1])
+    m2 = m.copy()
+    m2[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2] = True
+    m2[moved] = m2[goal] = False
+    return moved, m2, np.argwhere(m2 & ~m).astype(np.int64), k - MOVED_CELLS
+
+
+def _summary(upd: list[float], fresh: list[float], speedups: list[float]) -> dict[str, Any]:
+    sp = np.asarray(speedups)
+    return {
+        "cases": len(speedups),
+        "dstar_lite_update_ms_median": float(np.median(upd)),
+        "astar_from_scratch_ms_median": float(np.median(fresh)),
+        "speedup_ratio_of_medians": float(np.median(fresh) / np.median(upd)),
+        "speedup_per_case_median": float(np.median(sp)),
+        "speedup_per_case_min": float(sp.min()),
+        "cases_at_least_10x": f"{int(np.sum(sp >= 10))}/{len(sp)}",
+        "cases_at_least_20x": f"{int(np.sum(sp >= 20))}/{len(sp)}",
+    }
 
 
 def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, Any]:
-    """One new 3 x 3 obstacle on the current path, after the tractor has moved 20 cells along it.
+    """One new 3 x 3 obstacle on the current path, after the tractor has moved MOVED_CELLS along it.
 
-    Placements: `near` 40 cells ahead (10 m at 0.25 m, inside LiDAR range), `middle` halfway and
-    `far` 90 % of the way from the tractor to the goal. D* Lite: the search planned from the old
-    start is copied (untimed), then `move_start` is given the new start and the timed update is
-    `set_blocked(new mask)` + `plan()`. A*: `astar` from scratch on the new mask. Interleaved per
-    round with one warm-up each; per case the median of the rounds; reported per placement and
-    over all cases (grids x placements): medians and the median of the per-case speedups.
+    For each grid the first path is planned by D* Lite from the corner (untimed). Per placement (see
+    PLACEMENTS) the obstacle's cells that changed are known, as a robot's map reports them. D* Lite:
+    the planned search is copied (untimed), `move_start` is given the tractor's cell, and the timed
+    update is `update_cells(the changed cells, True)` + `plan()`. A*: `astar` from scratch on the new
+    mask. The two are interleaved, their order alternating by round, after one warm-up round; per
+    case the median of the rounds. Reported per placement, for the placements within LiDAR range
+    (<= LIDAR_RANGE_CELLS ahead) and over all cases: medians, the ratio of the medians, the median
+    and minimum of the per-case speedups and how many cases reach 10x and 20x.
     """
     size = grids[0].shape[0]
     goal = (size - 1, size - 1)
-    out: dict[str, Any] = {"moved_cells": 20, "obstacle_cells": 9, "placements": {}}
-    all_speedups: list[float] = []
-    all_upd: list[float] = []
-    all_fresh: list[float] = []
+    out: dict[str, Any] = {
+        "moved_cells": MOVED_CELLS,
+        "obstacle_cells": 9,
+        "lidar_range_cells": LIDAR_RANGE_CELLS,
+        "timed_update": "update_cells(changed cells, True) + plan()",
+        "placements": {},
+    }
+    pools: dict[str, tuple[list[float], list[float], list[float]]] = {"within": ([], [], []), "all": ([], [], [])}
+    plans = []
+    for m in grids:
+        planned = DStarLite(m, (0, 0), goal)
+        plans.append((planned, planned.plan()))
     for label, where in PLACEMENTS.items():
-        upd, fresh, agree, exp_d, exp_a, speedups = [], [], 0, [], [], []
-        for m in grids:
-            planned = DStarLite(m, (0, 0), goal)
-            base = planned.plan()
-            moved = (int(base.cells[20][0]), int(base.cells[20][1]))
-            rest = len(base.cells) - 1 - 20
-            k = 20 + (int(where) if isinstance(where, int) else int(where * rest))
-            c = base.cells[min(k, len(base.cells) - 3)]
-            m2 = m.copy()
-            m2[max(c[0] - 1, 0) : c[0] + 2, max(c[1] - 1, 0) : c[1] + 2] = True
-            m2[moved] = m2[goal] = False
+        upd, fresh, speedups, ahead = [], [], [], []
+        agree = valid = 0
+        exp_d, exp_a = [], []
+        for m, (planned, base) in zip(grids, plans, strict=True):
+            moved, m2, cells, n_ahead = obstacle_on_path(m, base.cells, where)
+            ahead.append(n_ahead)
             t_d: list[float] = []
             t_a: list[float] = []
             res = a = None
@@ -306,10 +355,10 @@ def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, An
                 ds.move_start(moved)
                 first_d = r % 2 == 0
                 if first_d:
-                    ms_d, res = _time_ms(partial(_update, ds, m2))
+                    ms_d, res = _time_ms(partial(_update, ds, cells))
                 ms_a, a = _time_ms(partial(astar, m2, moved, goal, EXACT_WEIGHTS))
                 if not first_d:
-                    ms_d, res = _time_ms(partial(_update, ds, m2))
+                    ms_d, res = _time_ms(partial(_update, ds, cells))
                 if r:  # round 0 is the warm-up
                     t_d.append(ms_d)
                     t_a.append(ms_a)
@@ -322,26 +371,29 @@ def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, An
             exp_a.append(a.expansions)
             if a.found == res.found and (not a.found or abs(a.cost - res.cost) < 1e-9):
                 agree += 1
+            if not res.found or is_valid_path(m2, res.cells):
+                valid += 1
+        beyond = not isinstance(where, int) or where > LIDAR_RANGE_CELLS
+        where_txt = f"{where} cells ahead" if isinstance(where, int) else f"{where:.0%} of the way to the goal"
         out["placements"][label] = {
-            "where": f"{where} cells ahead" if isinstance(where, int) else f"{where:.0%} of the way to the goal",
+            "where": where_txt,
+            "cells_ahead_median": float(np.median(ahead)),
+            "beyond_lidar_range": beyond,
             "dstar_lite_update_ms_median": float(np.median(upd)),
             "astar_from_scratch_ms_median": float(np.median(fresh)),
             "speedup_ratio_of_medians": float(np.median(fresh) / np.median(upd)),
             "speedup_per_grid_median": float(np.median(speedups)),
+            "speedup_per_grid_min": float(np.min(speedups)),
             "dstar_lite_expansions_median": float(np.median(exp_d)),
             "astar_expansions_median": float(np.median(exp_a)),
             "same_cost": f"{agree}/{len(grids)}",
+            "valid_paths": f"{valid}/{len(grids)}",
         }
-        all_speedups += speedups
-        all_upd += upd
-        all_fresh += fresh
-    out["overall"] = {
-        "cases": len(all_speedups),
-        "dstar_lite_update_ms_median": float(np.median(all_upd)),
-        "astar_from_scratch_ms_median": float(np.median(all_fresh)),
-        "speedup_per_case_median": float(np.median(all_speedups)),
-        "cases_at_least_10x": f"{sum(x >= 10 for x in all_speedups)}/{len(all_speedups)}",
-    }
+        for key in ("all",) if beyond else ("within", "all"):
+            for pool, vals in zip(pools[key], (upd, fresh, speedups), strict=True):
+                pool.extend(vals)
+    out["within_lidar_range"] = _summary(*pools["within"])
+    out["overall"] = _summary(*pools["all"])
     return out
 
 
@@ -377,14 +429,19 @@ def main(argv: list[str] | None = None) -> int:
         if "ratio_forestnav_over_pyastar2d_per_grid_median" in h:
             print(f"    per-grid ratio median {h['ratio_forestnav_over_pyastar2d_per_grid_median']:.2f}, "
                   f"expansions median {h['forestnav_expansions_median']:.0f}")  # fmt: skip
-        for k, r in result["replanning"]["placements"].items():
-            print(f"(c) {k} ({r['where']}): D* Lite {r['dstar_lite_update_ms_median']:.2f} ms "
-                  f"({r['dstar_lite_expansions_median']:.0f} exp) vs A* {r['astar_from_scratch_ms_median']:.2f} ms "
-                  f"({r['astar_expansions_median']:.0f} exp): x{r['speedup_ratio_of_medians']:.1f} "
-                  f"(per-grid median x{r['speedup_per_grid_median']:.1f}), same cost {r['same_cost']}")  # fmt: skip
-        o = result["replanning"]["overall"]
-        print(f"(c) overall: median speedup x{o['speedup_per_case_median']:.1f} over {o['cases']} cases, "
-              f">= 10x in {o['cases_at_least_10x']}")  # fmt: skip
+        rp = result["replanning"]
+        for k, r in rp["placements"].items():
+            rng_txt = "beyond LiDAR range" if r["beyond_lidar_range"] else "within LiDAR range"
+            ahead = "" if r["where"].endswith("cells ahead") else f", ~{r['cells_ahead_median']:.0f} cells ahead"
+            print(f"(c) {k} ({r['where']}{ahead}, {rng_txt}): "
+                  f"D* Lite {r['dstar_lite_update_ms_median']:.3f} ms ({r['dstar_lite_expansions_median']:.0f} exp) "
+                  f"vs A* {r['astar_from_scratch_ms_median']:.2f} ms ({r['astar_expansions_median']:.0f} exp): "
+                  f"x{r['speedup_ratio_of_medians']:.1f} (per-grid median x{r['speedup_per_grid_median']:.1f}, "
+                  f"min x{r['speedup_per_grid_min']:.1f}), same cost {r['same_cost']}")  # fmt: skip
+        for name, o in (("within LiDAR range", rp["within_lidar_range"]), ("all placements", rp["overall"])):
+            print(f"(c) {name}: median speedup x{o['speedup_per_case_median']:.1f} over {o['cases']} cases "
+                  f"(ratio of medians x{o['speedup_ratio_of_medians']:.1f}, min x{o['speedup_per_case_min']:.1f}), "
+                  f">= 10x in {o['cases_at_least_10x']}, >= 20x in {o['cases_at_least_20x']}")  # fmt: skip
     print(json.dumps(result))
     return 0
 

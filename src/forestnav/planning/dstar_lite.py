@@ -1,21 +1,30 @@
 """D* Lite: incremental shortest paths on the 8-connected occupancy grid.
 
 Source: S. Koenig & M. Likhachev (2002), "D* Lite", AAAI-02, Figure 4 (the optimized version:
-backward search from the goal, key modifier km, lazy key updates on pop).
+backward search from the goal, key modifier km, lazy key updates on pop, rhs(s) recomputed
+after a raise only when it was c(s, u) + g_old(u), rhs(u) of a raised u kept as it is).
 
 Cost model identical to `forestnav.planning.astar` with weights (1, 0, 0): side steps 1,
 diagonal steps sqrt(2) (held as exact fixed-point integers), blocked cells cannot be entered, no
-corner cutting. Heuristic: the
-octile distance from the current start (consistent for this cost model), so the returned
-cost is the optimal one after any sequence of cell changes and start moves.
+corner cutting. Heuristic: the octile distance from the current start (consistent for this cost
+model), so the returned cost is the optimal one after any sequence of cell changes and start moves.
 
 A cell that changes state alters the edges of the 3 x 3 block around it (its own edges and
-the diagonals that pass beside it), so after a change every vertex of that block gets its
-rhs recomputed from its successors before the search resumes.
+the diagonals that pass beside it), so after a change every vertex of the union of those blocks
+gets its rhs recomputed from its successors (once, however many of the changed cells it borders)
+before the search resumes. `update_cells` takes the changed cells as a map reports them;
+`set_blocked` finds them by diffing a whole mask against the state.
 
 The search state lives in flat numpy arrays worked on by numba kernels (`cache=True`); the
-class only holds them, since keeping that state between calls is the whole point. The queue is
-a binary heap with a position index (insert, update and remove in O(log n)).
+class only holds them, since keeping that state between calls is the whole point. Layout, chosen
+for few cache lines per expansion: g and rhs of a vertex side by side in one int64 array, a
+blocked byte per cell, a byte per cell naming the successor its rhs came from (so the path is
+read by following one byte a step), a heap position per cell, and the queue a 4-ary heap whose
+entries (k1, k2, vertex) are three consecutive int64. The legal moves of a cell come from one
+256-entry table on its neighbours' blocked bits, as in `astar`. One kernel call per `plan()` runs
+ComputeShortestPath and writes the path's rows and columns; one per `update_cells` validates,
+applies and repairs; start, goal, km and the queue size live in a small int64 array the kernels
+update, so the Python side of a call is a few lines (on a cold cache each Python step is costly).
 
 Cost of a repair: D* Lite rewrites the g (goal distance) of every vertex whose distance changed
 and whose key is below the start's, so an obstacle near the tractor is cheap (few vertices route
@@ -37,8 +46,10 @@ from forestnav.core.types import Segment
 from forestnav.planning.astar import (
     COST_INF,
     DIAG,
+    SQRT2,
     UNIT,
     GridPath,
+    _move_tables,
     as_blocked,
     cells_to_polyline,
     check_cell,
@@ -55,316 +66,488 @@ if TYPE_CHECKING:
 # same route in another order differ in the last bit and needed an epsilon. See `astar` for the range
 # over which the order of two costs is exact (paths of up to ~6e5 steps).
 _INF = COST_INF
-_SQRT2 = 1.4142135623730951
+_OCT = DIAG - UNIT
+
+# Neighbour order N, S, W, E, NW, NE, SW, SE (as `astar`). Arrays, not tuples: numba indexes a tuple
+# by a run-time value through a jump table.
+_DR = np.array([-1, 1, 0, 0, -1, -1, 1, 1], dtype=np.int64)
+_DC = np.array([0, 0, -1, 1, -1, 1, -1, 1], dtype=np.int64)
+_CST = np.array([UNIT] * 4 + [DIAG] * 4, dtype=np.int64)
+_OPP = np.array([1, 0, 3, 2, 7, 6, 5, 4], dtype=np.uint8)  # the direction back along d
+
+
+def _moves_by_blocked_bits() -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+    """`astar`'s legal-move table re-indexed by the neighbours' blocked bits (saves an invert per lookup)."""
+    moves, lowbit = _move_tables()
+    return moves[255 - np.arange(256)].copy(), lowbit
+
+
+# Module constants: numba freezes global arrays into the compiled (and cached) code.
+_MOVES_B, _LOWBIT = _moves_by_blocked_bits()
+
+# _plan_kernel status codes
+_FOUND, _NO_PATH, _GROW = 0, 1, 2
+# Slots of the int64 `meta` array the kernels share with the class: everything a call needs besides the
+# big arrays, so that a call passes five arrays and the Python side does almost nothing (at ~10 us a
+# call on a cold cache, the Python and dispatch overhead is a good part of a small repair).
+_M_SIZE, _M_KM, _M_LAST, _M_START, _M_GOAL, _M_ROWS, _M_COLS = range(7)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _h(a: int, b: int, w: int) -> int:
-    """Octile distance between padded indices a and b, in cost units.
+def _blocked_bits(pad: npt.NDArray[np.uint8], u: int, w: int) -> int:
+    """Blocked bits of u's 8 neighbours in `astar`'s order (pad holds 0/1 here)."""
+    return (
+        pad[u - w] + 2 * pad[u + w] + 4 * pad[u - 1] + 8 * pad[u + 1]
+        + 16 * pad[u - w - 1] + 32 * pad[u - w + 1] + 64 * pad[u + w - 1] + 128 * pad[u + w + 1]
+    )  # fmt: skip
 
-    Rows by a float multiply: a 64-bit integer division costs tens of cycles and this runs ~10
-    times per expansion; (i + 0.5) / w stays >= 0.5 / w away from an integer, far above rounding.
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _offsets(w: int) -> npt.NDArray[np.int64]:
+    return np.array([-w, w, -1, 1, -w - 1, -w + 1, w - 1, w + 1], dtype=np.int64)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _h(u: int, sr: int, sc: int, w: int, inv_w: float) -> int:
+    """Octile distance from the start (row sr, col sc of the padded grid) to padded index u, in cost units.
+
+    Row by a float multiply: a 64-bit integer division costs tens of cycles; (u + 0.5) / w stays
+    >= 0.5 / w away from an integer, far above rounding.
     """
-    inv_w = 1.0 / w
-    ar = int((a + 0.5) * inv_w)
-    br = int((b + 0.5) * inv_w)
-    dr = abs(ar - br)
-    dc = abs((a - ar * w) - (b - br * w))
+    ur = int((u + 0.5) * inv_w)
+    dr = abs(ur - sr)
+    dc = abs(u - ur * w - sc)
     if dr > dc:
-        return (dr - dc) * UNIT + dc * DIAG
-    return (dc - dr) * UNIT + dr * DIAG
+        return dr * UNIT + dc * _OCT
+    return dc * UNIT + dr * _OCT
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _less(a1: int, a2: int, b1: int, b2: int) -> bool:
-    return a1 < b1 or (a1 == b1 and a2 < b2)
+def _sync_km(meta: npt.NDArray[np.int64], w: int) -> None:
+    """km += h(s_last, s_start) when the start moved since the last call (Figure 4's km update)."""
+    last = meta[_M_LAST]
+    start = meta[_M_START]
+    if last != start:
+        dr = abs(last // w - start // w)
+        dc = abs(last % w - start % w)
+        meta[_M_KM] += max(dr, dc) * UNIT + min(dr, dc) * _OCT
+        meta[_M_LAST] = start
 
 
-@numba.njit(cache=True, nogil=True)
-def _sift_up(k1: npt.NDArray[np.int64], k2: npt.NDArray[np.int64], node: npt.NDArray[np.int32],
-             pos: npt.NDArray[np.int32], i: int) -> None:  # fmt: skip
-    x1 = k1[i]
-    x2 = k2[i]
-    xn = node[i]
+@numba.njit(cache=True, nogil=True, inline="always")
+def _sift_up(hp: npt.NDArray[np.int64], pos: npt.NDArray[np.int32], i: int, a: int, b: int, u: int) -> None:
+    """Place entry (a, b, u) at slot i or above (4-ary heap, keys compared lexicographically)."""
     while i > 0:
-        p = (i - 1) >> 1
-        if not _less(x1, x2, k1[p], k2[p]):
+        p = (i - 1) >> 2
+        pa = hp[3 * p]
+        pb = hp[3 * p + 1]
+        if a < pa or (a == pa and b < pb):
+            q = hp[3 * p + 2]
+            hp[3 * i] = pa
+            hp[3 * i + 1] = pb
+            hp[3 * i + 2] = q
+            pos[q] = i
+            i = p
+        else:
             break
-        k1[i] = k1[p]
-        k2[i] = k2[p]
-        node[i] = node[p]
-        pos[node[i]] = i
-        i = p
-    k1[i] = x1
-    k2[i] = x2
-    node[i] = xn
-    pos[xn] = i
-
-
-@numba.njit(cache=True, nogil=True)
-def _sift_down(k1: npt.NDArray[np.int64], k2: npt.NDArray[np.int64], node: npt.NDArray[np.int32],
-               pos: npt.NDArray[np.int32], i: int, n: int) -> None:  # fmt: skip
-    x1 = k1[i]
-    x2 = k2[i]
-    xn = node[i]
-    while True:
-        c = 2 * i + 1
-        if c >= n:
-            break
-        if c + 1 < n and _less(k1[c + 1], k2[c + 1], k1[c], k2[c]):
-            c += 1
-        if not _less(k1[c], k2[c], x1, x2):
-            break
-        k1[i] = k1[c]
-        k2[i] = k2[c]
-        node[i] = node[c]
-        pos[node[i]] = i
-        i = c
-    k1[i] = x1
-    k2[i] = x2
-    node[i] = xn
-    pos[xn] = i
-
-
-@numba.njit(cache=True, nogil=True)
-def _heap_remove(k1: npt.NDArray[np.int64], k2: npt.NDArray[np.int64], node: npt.NDArray[np.int32],
-                 pos: npt.NDArray[np.int32], meta: npt.NDArray[np.int64], u: int) -> None:  # fmt: skip
-    i = pos[u]
-    n = meta[0] - 1
-    meta[0] = n
-    pos[u] = -1
-    if i == n:
-        return
-    moved = node[n]
-    k1[i] = k1[n]
-    k2[i] = k2[n]
-    node[i] = moved
-    pos[moved] = i
-    _sift_down(k1, k2, node, pos, i, n)
-    _sift_up(k1, k2, node, pos, pos[moved])
-
-
-@numba.njit(cache=True, nogil=True)
-def _heap_set(k1: npt.NDArray[np.int64], k2: npt.NDArray[np.int64], node: npt.NDArray[np.int32],
-              pos: npt.NDArray[np.int32], meta: npt.NDArray[np.int64], u: int, a: int, b: int) -> None:  # fmt: skip
-    """Insert u with key (a, b), or change its key if it is queued already (binary heap with positions)."""
-    i = pos[u]
-    if i < 0:
-        i = meta[0]
-        meta[0] = i + 1
-        node[i] = u
-        k1[i] = a
-        k2[i] = b
-        pos[u] = i
-        _sift_up(k1, k2, node, pos, i)
-        return
-    up = _less(a, b, k1[i], k2[i])
-    k1[i] = a
-    k2[i] = b
-    if up:
-        _sift_up(k1, k2, node, pos, i)
-    else:
-        _sift_down(k1, k2, node, pos, i, meta[0])
+    hp[3 * i] = a
+    hp[3 * i + 1] = b
+    hp[3 * i + 2] = u
+    pos[u] = i
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _edge(pad: npt.NDArray[np.uint8], u: int, v: int, w: int) -> int:
-    """Cost of the step u -> v between 8-neighbours (_INF when blocked or cutting a corner)."""
-    if pad[u] or pad[v]:
-        return _INF
-    d = v - u
-    if d == 1 or d == -1 or d == w or d == -w:
-        return UNIT
-    # diagonal: the two cells beside it are u + (row step) and u + (col step)
-    dr = w if d > 0 else -w
-    dc = d - dr
-    if pad[u + dr] or pad[u + dc]:
-        return _INF
-    return DIAG
+def _lt(a1: int, a2: int, b1: int, b2: int) -> bool:
+    # (a1, a2) < (b1, b2) lexicographically, with non-short-circuit operators so it compiles to flags, not branches
+    return (a1 < b1) | ((a1 == b1) & (a2 < b2))
 
 
-@numba.njit(cache=True, nogil=True)
-def _best_succ(pad: npt.NDArray[np.uint8], g: npt.NDArray[np.int64], u: int, w: int) -> int:
-    """min over the successors s' of c(u, s') + g(s'): the rhs of u."""
-    best = _INF
-    if pad[u]:
-        return best
-    n = pad[u - w] == 0
-    s = pad[u + w] == 0
-    e = pad[u + 1] == 0
-    o = pad[u - 1] == 0
-    if n:
-        best = min(best, g[u - w] + UNIT)
-    if s:
-        best = min(best, g[u + w] + UNIT)
-    if e:
-        best = min(best, g[u + 1] + UNIT)
-    if o:
-        best = min(best, g[u - 1] + UNIT)
-    if n and e and pad[u - w + 1] == 0:
-        best = min(best, g[u - w + 1] + DIAG)
-    if n and o and pad[u - w - 1] == 0:
-        best = min(best, g[u - w - 1] + DIAG)
-    if s and e and pad[u + w + 1] == 0:
-        best = min(best, g[u + w + 1] + DIAG)
-    if s and o and pad[u + w - 1] == 0:
-        best = min(best, g[u + w - 1] + DIAG)
-    return min(best, _INF)
+@numba.njit(cache=True, nogil=True, inline="always")
+def _sift_down(hp: npt.NDArray[np.int64], pos: npt.NDArray[np.int32], i: int, n: int, a: int, b: int,
+               u: int) -> None:  # fmt: skip
+    """Place entry (a, b, u) at slot i or below in a heap of n entries.
 
-
-@numba.njit(cache=True, nogil=True)
-def _update_vertex(g: npt.NDArray[np.int64], rhs: npt.NDArray[np.int64], k1: npt.NDArray[np.int64],
-                   k2: npt.NDArray[np.int64], node: npt.NDArray[np.int32], pos: npt.NDArray[np.int32],
-                   meta: npt.NDArray[np.int64], u: int, start: int, km: int, w: int) -> None:  # fmt: skip
-    if g[u] != rhs[u]:
-        m = min(g[u], rhs[u])
-        _heap_set(k1, k2, node, pos, meta, u, m + _h(start, u, w) + km, m)
-    elif pos[u] >= 0:
-        _heap_remove(k1, k2, node, pos, meta, u)
-
-
-@numba.njit(cache=True, nogil=True)
-def _compute(pad: npt.NDArray[np.uint8], g: npt.NDArray[np.int64], rhs: npt.NDArray[np.int64],
-             k1: npt.NDArray[np.int64], k2: npt.NDArray[np.int64], node: npt.NDArray[np.int32],
-             pos: npt.NDArray[np.int32], meta: npt.NDArray[np.int64], start: int, goal: int, km: int,
-             w: int, offs: npt.NDArray[np.int64]) -> int:  # fmt: skip
-    """ComputeShortestPath of Figure 4 (Koenig & Likhachev 2002); returns the number of vertices expanded."""
-    expansions = 0
-    while meta[0] > 0:
-        ms = min(g[start], rhs[start])
-        # exact integer keys: the paper's strict test TopKey < CalculateKey(start)
-        if not (_less(k1[0], k2[0], ms + km, ms) or rhs[start] > g[start]):
-            break
-        u = node[0]
-        o1 = k1[0]
-        o2 = k2[0]
-        mu = min(g[u], rhs[u])
-        n1 = mu + _h(start, u, w) + km
-        if _less(o1, o2, n1, mu):
-            _heap_set(k1, k2, node, pos, meta, u, n1, mu)
-            continue
-        expansions += 1
-        if g[u] > rhs[u]:
-            g[u] = rhs[u]
-            _heap_remove(k1, k2, node, pos, meta, u)
-            gu = g[u]
-            for d in range(8):
-                s = u + offs[d]
-                if s == goal:
-                    continue
-                c = _edge(pad, s, u, w)
-                if c < _INF and c + gu < rhs[s]:
-                    rhs[s] = c + gu
-                    _update_vertex(g, rhs, k1, k2, node, pos, meta, s, start, km, w)
-        else:
-            g_old = g[u]
-            g[u] = _INF
-            if u != goal:
-                rhs[u] = _best_succ(pad, g, u, w)
-            _update_vertex(g, rhs, k1, k2, node, pos, meta, u, start, km, w)
-            for d in range(8):
-                s = u + offs[d]
-                if s != goal:
-                    c = _edge(pad, s, u, w)
-                    if c < _INF and rhs[s] == c + g_old:
-                        rhs[s] = _best_succ(pad, g, s, w)
-                        _update_vertex(g, rhs, k1, k2, node, pos, meta, s, start, km, w)
-    return expansions
-
-
-@numba.njit(cache=True, nogil=True)
-def _apply_changes(pad: npt.NDArray[np.uint8], g: npt.NDArray[np.int64], rhs: npt.NDArray[np.int64],
-                   k1: npt.NDArray[np.int64], k2: npt.NDArray[np.int64], node: npt.NDArray[np.int32],
-                   pos: npt.NDArray[np.int32], meta: npt.NDArray[np.int64], cells: npt.NDArray[np.int64],
-                   values: npt.NDArray[np.uint8], start: int, goal: int, km: int, w: int,
-                   offs: npt.NDArray[np.int64]) -> int:  # fmt: skip
-    """Set padded cells to new values and repair rhs around each; returns how many changed.
-
-    A cell's state changes the edges of the 3 x 3 block around it (its own edges and the
-    diagonals passing beside it), so each vertex of the block gets its rhs recomputed.
+    The smallest of four children by a two-round tournament of selects: which child wins is
+    unpredictable, and a mispredicted branch per comparison cost more than the comparisons.
     """
-    changed = 0
-    for i in range(len(cells)):
-        c = cells[i]
-        if pad[c] == values[i]:
-            continue
-        pad[c] = values[i]
-        changed += 1
-    if changed == 0:
-        return 0
-    for i in range(len(cells)):
-        c = cells[i]
-        for d in range(9):
-            u = c + offs[d] if d < 8 else c
-            if u != goal:
-                rhs[u] = _best_succ(pad, g, u, w)
-            _update_vertex(g, rhs, k1, k2, node, pos, meta, u, start, km, w)
-    return changed
+    while True:
+        c = 4 * i + 1
+        if c + 3 < n:
+            a0 = hp[3 * c]
+            b0 = hp[3 * c + 1]
+            a1 = hp[3 * c + 3]
+            b1 = hp[3 * c + 4]
+            a2 = hp[3 * c + 6]
+            b2 = hp[3 * c + 7]
+            a3 = hp[3 * c + 9]
+            b3 = hp[3 * c + 10]
+            x = _lt(a1, b1, a0, b0)
+            ia = c + 1 if x else c
+            pa = a1 if x else a0
+            pb = b1 if x else b0
+            y = _lt(a3, b3, a2, b2)
+            ib = c + 3 if y else c + 2
+            qa = a3 if y else a2
+            qb = b3 if y else b2
+            z = _lt(qa, qb, pa, pb)
+            bc = ib if z else ia
+            ba = qa if z else pa
+            bb = qb if z else pb
+        elif c < n:
+            bc = c
+            ba = hp[3 * c]
+            bb = hp[3 * c + 1]
+            for j in range(c + 1, n):
+                ja = hp[3 * j]
+                jb = hp[3 * j + 1]
+                if _lt(ja, jb, ba, bb):
+                    bc = j
+                    ba = ja
+                    bb = jb
+        else:
+            break
+        if not _lt(ba, bb, a, b):
+            break
+        q = hp[3 * bc + 2]
+        hp[3 * i] = ba
+        hp[3 * i + 1] = bb
+        hp[3 * i + 2] = q
+        pos[q] = i
+        i = bc
+    hp[3 * i] = a
+    hp[3 * i + 1] = b
+    hp[3 * i + 2] = u
+    pos[u] = i
 
 
-@numba.njit(cache=True, nogil=True)
-def _diff_cells(pad: npt.NDArray[np.uint8], blocked: npt.NDArray[np.uint8], rows: int, cols: int,
-                out: npt.NDArray[np.int64], vals: npt.NDArray[np.uint8]) -> int:  # fmt: skip
-    """Padded indices (and new values) of the cells where a new flat mask differs from the state."""
-    w = cols + 2
-    n = 0
-    for r in range(rows):
-        base = (r + 1) * w + 1
-        for c in range(cols):
-            b = blocked[r * cols + c]
-            if pad[base + c] != b:
-                out[n] = base + c
-                vals[n] = b
-                n += 1
+@numba.njit(cache=True, nogil=True, inline="always")
+def _heap_remove(hp: npt.NDArray[np.int64], pos: npt.NDArray[np.int32], n: int, u: int) -> int:
+    """Remove queued vertex u; returns the new size."""
+    i = pos[u]
+    pos[u] = -1
+    n -= 1
+    if i == n:
+        return n
+    a = hp[3 * n]
+    b = hp[3 * n + 1]
+    q = hp[3 * n + 2]
+    p = (i - 1) >> 2
+    if i > 0 and (a < hp[3 * p] or (a == hp[3 * p] and b < hp[3 * p + 1])):
+        _sift_up(hp, pos, i, a, b, q)
+    else:
+        _sift_down(hp, pos, i, n, a, b, q)
     return n
 
 
-@numba.njit(cache=True, nogil=True)
-def _extract(pad: npt.NDArray[np.uint8], g: npt.NDArray[np.int64], start: int, goal: int, w: int,
-             offs: npt.NDArray[np.int64], max_len: int) -> tuple[npt.NDArray[np.int64], float]:  # fmt: skip
-    """Follow argmin c(s, s') + g(s') from the start; empty when the start cannot reach the goal.
+@numba.njit(cache=True, nogil=True, inline="always")
+def _update_vertex(hp: npt.NDArray[np.int64], pos: npt.NDArray[np.int32], n: int, s: int, gs: int, rs: int,
+                   sr: int, sc: int, km: int, w: int, inv_w: float) -> int:  # fmt: skip
+    """UpdateVertex of Figure 4 for s with g = gs, rhs = rs; returns the new queue size."""
+    p = pos[s]
+    if gs != rs:
+        m = min(gs, rs)
+        a = m + _h(s, sr, sc, w, inv_w) + km
+        if p < 0:
+            _sift_up(hp, pos, n, a, m, s)
+            return n + 1
+        if a < hp[3 * p] or (a == hp[3 * p] and m < hp[3 * p + 1]):
+            _sift_up(hp, pos, p, a, m, s)
+        else:
+            _sift_down(hp, pos, p, n, a, m, s)
+        return n
+    if p >= 0:
+        return _heap_remove(hp, pos, n, s)
+    return n
 
-    Every step costs >= 1 cell, so the path has at most cost(start) + 1 cells: one buffer of that
-    size, one pass. The cost is summed in floating point (1 and sqrt(2) per step), as an
-    independent check would.
-    """
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _best_succ(pad: npt.NDArray[np.uint8], gr: npt.NDArray[np.int64], s: int, w: int,
+               offs: npt.NDArray[np.int64]) -> tuple[int, int]:  # fmt: skip
+    """min over the successors s' of c(s, s') + g(s') (the rhs of a free vertex s), and the direction of s'."""
     best = _INF
-    for d in range(8):
-        v = start + offs[d]
-        c = _edge(pad, start, v, w)
-        if c < _INF and c + g[v] < best:
-            best = c + g[v]
-    if start == goal:
-        best = 0
-    if best >= _INF:
-        return np.empty(0, dtype=np.int64), np.inf
-    cap = min(max_len, best // UNIT + 2)
-    out = np.empty(cap, dtype=np.int64)
-    n = 0
-    cost = 0.0
+    bd = 0
+    m = _MOVES_B[_blocked_bits(pad, s, w)]
+    while m:
+        d = _LOWBIT[m]
+        m &= m - 1
+        x = gr[2 * (s + offs[d])] + _CST[d]
+        if x < best:
+            best = x
+            bd = d
+    return best, bd
+
+
+@numba.njit(cache=True, nogil=True)
+def _plan_kernel(pad: npt.NDArray[np.uint8], gr: npt.NDArray[np.int64], nx: npt.NDArray[np.uint8],
+                 pos: npt.NDArray[np.int32], hp: npt.NDArray[np.int64],
+                 meta: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], int, int, int, int]:  # fmt: skip
+    """ComputeShortestPath of Figure 4 (Koenig & Likhachev 2002), then the path from the start.
+
+    gr holds g(u) at 2u and rhs(u) at 2u + 1, nx(u) the direction of the successor rhs(u) came from;
+    the queue hp has meta[_M_SIZE] entries. Returns (cells (K, 2)
+    [row, col], side steps, diagonal steps, expansions, status): status _GROW when the queue array
+    may overflow before the next expansion (the caller grows it and calls again; the search state is
+    consistent between expansions), _NO_PATH when the start cannot reach the goal.
+    """
+    n_all = len(pad)
+    cap = len(hp) // 3
+    w = meta[_M_COLS] + 2
+    _sync_km(meta, w)
+    km = meta[_M_KM]
+    start = meta[_M_START]
+    goal = meta[_M_GOAL]
+    inv_w = 1.0 / w
+    sr = int((start + 0.5) * inv_w)
+    sc = start - sr * w
+    offs = _offsets(w)
+    none = np.empty((0, 2), dtype=np.int64)
+    if pad[start]:
+        return none, 0, 0, 0, _NO_PATH
+    n = meta[_M_SIZE]
+    expansions = 0
+    while n > 0:
+        g_s = gr[2 * start]
+        r_s = gr[2 * start + 1]
+        m_s = min(g_s, r_s)
+        t1 = hp[0]
+        t2 = hp[1]
+        # exact integer keys: the paper's strict test TopKey < CalculateKey(start), or start underconsistent
+        if not (t1 < m_s + km or (t1 == m_s + km and t2 < m_s) or r_s > g_s):
+            break
+        if n + 8 > cap and cap < n_all:  # an expansion inserts at most its 8 neighbours
+            meta[_M_SIZE] = n
+            return none, 0, 0, expansions, _GROW
+        u = hp[2]
+        gu = gr[2 * u]
+        ru = gr[2 * u + 1]
+        mu = min(gu, ru)
+        k1 = mu + _h(u, sr, sc, w, inv_w) + km
+        if t1 < k1 or (t1 == k1 and t2 < mu):
+            _sift_down(hp, pos, 0, n, k1, mu, u)  # stale key (start moved since it was queued): requeue
+            continue
+        expansions += 1
+        if gu > ru:  # overconsistent: settle g, then lower the rhs of the predecessors through u
+            gr[2 * u] = ru
+            n = _heap_remove(hp, pos, n, u)
+            if pad[u]:
+                continue  # only a blocked goal (rhs fixed at 0) gets here: it has no edges
+            m = _MOVES_B[_blocked_bits(pad, u, w)]
+            while m:
+                d = _LOWBIT[m]
+                m &= m - 1
+                s = u + offs[d]
+                v = ru + _CST[d]
+                if s == goal or v >= gr[2 * s + 1]:
+                    continue
+                gr[2 * s + 1] = v
+                nx[s] = _OPP[d]
+                g_s = gr[2 * s]
+                if g_s < v:
+                    continue  # still underconsistent with the same key: already queued
+                n = _update_vertex(hp, pos, n, s, g_s, v, sr, sc, km, w, inv_w)
+        else:  # underconsistent: raise g to inf; rhs(u) does not depend on g(u) and stays
+            gr[2 * u] = _INF
+            if ru >= _INF:
+                n = _heap_remove(hp, pos, n, u)
+            else:
+                _sift_down(hp, pos, 0, n, ru + _h(u, sr, sc, w, inv_w) + km, ru, u)  # u is the top; its key rose
+            if pad[u]:
+                continue  # a blocked vertex has no edges: no rhs was c(s, u) + g_old
+            m = _MOVES_B[_blocked_bits(pad, u, w)]
+            while m:
+                d = _LOWBIT[m]
+                m &= m - 1
+                s = u + offs[d]
+                if s == goal or gr[2 * s + 1] != gu + _CST[d]:
+                    continue  # Figure 4: only a predecessor whose rhs came through u is recomputed
+                r, nd = _best_succ(pad, gr, s, w, offs)
+                gr[2 * s + 1] = r
+                nx[s] = nd
+                n = _update_vertex(hp, pos, n, s, gr[2 * s], r, sr, sc, km, w, inv_w)
+    meta[_M_SIZE] = n
+    r_s = gr[2 * start + 1] if start != goal else 0
+    if r_s >= _INF:
+        return none, 0, 0, expansions, _NO_PATH
+    cap_len = min(n_all, r_s // UNIT + 2)
+    out = np.empty((cap_len, 2), dtype=np.int64)
+    # Path: follow nx, the successor each rhs came from. rhs(s) = c(s, nx(s)) + g(nx(s)) holds at all
+    # times (every write of an rhs writes nx), so this is the argmin chain of the paper, one byte load a
+    # step instead of eight g loads. Checked: its exact cost must be rhs(start), else the scan below.
+    r = sr - 1
+    c = sc - 1
+    out[0, 0] = r
+    out[0, 1] = c
+    k = 1
+    n_diag = 0
+    total = 0
     u = start
-    out[n] = u
-    n += 1
+    while u != goal and k < cap_len:
+        d = nx[u]
+        total += _CST[d]
+        u += offs[d]
+        r += _DR[d]
+        c += _DC[d]
+        out[k, 0] = r
+        out[k, 1] = c
+        k += 1
+        n_diag += d >= 4
+    if u == goal and total == r_s:
+        return out[:k], k - 1 - n_diag, n_diag, expansions, _FOUND
+    # Fallback (not expected to run): from each vertex step to a successor s' with c(s, s') + g(s') = rhs(s)
+    # (rhs is kept equal to that minimum at all times, so any match is an argmin). The previous
+    # direction is tried first: paths mostly run straight, so the branch is predictable and the CPU runs
+    # ahead along the path instead of waiting on each step's loads.
+    r = sr - 1
+    c = sc - 1
+    out[0, 0] = r
+    out[0, 1] = c
+    k = 1
+    n_diag = 0
+    u = start
+    bd = -1
     while u != goal:
-        if n >= cap:
-            return np.empty(0, dtype=np.int64), np.inf
-        best = _INF
-        bv = -1
-        bc = 0
-        for d in range(8):
-            v = u + offs[d]
-            c = _edge(pad, u, v, w)
-            if c < _INF and c + g[v] < best:
-                best = c + g[v]
-                bv = v
-                bc = c
-        if bv < 0 or best >= _INF:
-            return np.empty(0, dtype=np.int64), np.inf
-        cost += 1.0 if bc == UNIT else _SQRT2
-        u = bv
-        out[n] = u
-        n += 1
-    return out[:n], cost
+        if k >= cap_len:
+            return none, 0, 0, expansions, _NO_PATH  # cannot happen: g-values along the path decrease
+        target = gr[2 * u + 1]
+        pd = bd
+        v = u + offs[pd]
+        if not (
+            pd >= 0 and gr[2 * v] + _CST[pd] == target and pad[v] == 0
+            and (pd < 4 or (pad[u + _DR[pd] * w] == 0 and pad[u + _DC[pd]] == 0))
+        ):  # fmt: skip
+            m = _MOVES_B[_blocked_bits(pad, u, w)]
+            best = _INF
+            bd = -1
+            while m:
+                d = _LOWBIT[m]
+                m &= m - 1
+                x = gr[2 * (u + offs[d])] + _CST[d]
+                if x < best:
+                    best = x
+                    bd = d
+                    if x == target:
+                        break
+            if bd < 0 or best >= _INF:
+                return none, 0, 0, expansions, _NO_PATH
+        u += offs[bd]
+        r += _DR[bd]
+        c += _DC[bd]
+        out[k, 0] = r
+        out[k, 1] = c
+        k += 1
+        if bd >= 4:
+            n_diag += 1
+    return out[:k], k - 1 - n_diag, n_diag, expansions, _FOUND
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_kernel(pad: npt.NDArray[np.uint8], gr: npt.NDArray[np.int64], nx: npt.NDArray[np.uint8],
+                  pos: npt.NDArray[np.int32], hp: npt.NDArray[np.int64], meta: npt.NDArray[np.int64],
+                  cells: npt.NDArray[np.int64], vals: npt.NDArray[np.uint8]) -> int:  # fmt: skip
+    """Set cells (K, 2) [row, col] to vals (K, or 1 for all) and repair the rhs around them.
+
+    Returns how many cells changed; -1 when a cell lies outside the grid, -2 when the queue array
+    may be too small for the repair (nothing done in either case). The vertices to repair are the
+    union of the 3 x 3 blocks round the changed cells, each once (marked with bit 1 of its pad byte
+    while the list is built).
+    """
+    rows = meta[_M_ROWS]
+    cols = meta[_M_COLS]
+    w = cols + 2
+    k = cells.shape[0]
+    for i in range(k):
+        if not (0 <= cells[i, 0] < rows and 0 <= cells[i, 1] < cols):
+            return -1
+    n = meta[_M_SIZE]
+    if n + 9 * k > len(hp) // 3 and len(hp) // 3 < len(pad):
+        return -2
+    _sync_km(meta, w)  # keys queued from here on use the current start
+    km = meta[_M_KM]
+    start = meta[_M_START]
+    goal = meta[_M_GOAL]
+    inv_w = 1.0 / w
+    sr = int((start + 0.5) * inv_w)
+    sc = start - sr * w
+    offs = _offsets(w)
+    one = len(vals) == 1
+    changed = np.empty(k, dtype=np.int64)
+    nc = 0
+    for i in range(k):
+        u = (cells[i, 0] + 1) * w + cells[i, 1] + 1
+        v = 1 if vals[0 if one else i] else 0
+        if pad[u] != v:
+            pad[u] = v
+            changed[nc] = u
+            nc += 1
+    if nc == 0:
+        return 0
+    touched = np.empty(9 * nc, dtype=np.int64)
+    nt = 0
+    for i in range(nc):
+        c = changed[i]
+        for dr in (-w, 0, w):
+            for dc in (-1, 0, 1):
+                u = c + dr + dc
+                if pad[u] < 2:
+                    pad[u] |= 2
+                    touched[nt] = u
+                    nt += 1
+    for i in range(nt):
+        pad[touched[i]] &= 1
+    for i in range(nt):
+        u = touched[i]
+        if u == goal:
+            continue
+        if pad[u]:
+            r = _INF
+        else:
+            r, nx[u] = _best_succ(pad, gr, u, w, offs)  # nx too when rhs keeps its value through another cell
+        if r != gr[2 * u + 1]:
+            gr[2 * u + 1] = r
+            n = _update_vertex(hp, pos, n, u, gr[2 * u], r, sr, sc, km, w, inv_w)
+    meta[_M_SIZE] = n
+    return nc
+
+
+@numba.njit(cache=True, nogil=True)
+def _diff_kernel(pad: npt.NDArray[np.uint8], blocked: npt.NDArray[np.uint8], rows: int,
+                 cols: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.uint8]]:  # fmt: skip
+    """Cells (K, 2) [row, col] where a flat 0/1 mask differs from the state, and their new values.
+
+    A first pass counts the differences per row (a branch-free sum the compiler vectorizes); only
+    rows with a difference are scanned cell by cell.
+    """
+    w = cols + 2
+    per_row = np.zeros(rows, dtype=np.int64)
+    total = 0
+    for r in range(rows):
+        base = (r + 1) * w + 1
+        src = r * cols
+        cnt = 0
+        for c in range(cols):
+            cnt += pad[base + c] ^ blocked[src + c]
+        per_row[r] = cnt
+        total += cnt
+    out = np.empty((total, 2), dtype=np.int64)
+    vals = np.empty(total, dtype=np.uint8)
+    n = 0
+    for r in range(rows):
+        if per_row[r] == 0:
+            continue
+        base = (r + 1) * w + 1
+        src = r * cols
+        for c in range(cols):
+            b = blocked[src + c]
+            if pad[base + c] != b:
+                out[n, 0] = r
+                out[n, 1] = c
+                vals[n] = b
+                n += 1
+    return out, vals
+
+
+_ONE = np.ones(1, dtype=np.uint8)
+_ZERO = np.zeros(1, dtype=np.uint8)
 
 
 class DStarLite:
@@ -372,7 +555,8 @@ class DStarLite:
 
     Construct with the blocked mask (True = blocked, or a 0..100 array, >= 50 blocked), the
     start and the goal as (row, col); call `plan()`; after the tractor moves call `move_start`,
-    after the map changes call `update_cells` or `set_blocked`, then `plan()` again.
+    after the map changes call `update_cells` (the changed cells, as a map reports them) or
+    `set_blocked` (a whole new mask, diffed against the state), then `plan()` again.
     """
 
     def __init__(self, grid: npt.ArrayLike, start: tuple[int, int], goal: tuple[int, int]) -> None:
@@ -382,27 +566,18 @@ class DStarLite:
             check_cell(blocked, start, "start")
         self.rows, self.cols = blocked.shape
         self._w = self.cols + 2
-        n = (self.rows + 2) * self._w
+        self._n = n = (self.rows + 2) * self._w
         self._pad = pad_grid(np.ascontiguousarray(blocked, dtype=np.uint8).ravel(), self.rows, self.cols)
-        self._g = np.full(n, _INF, dtype=np.int64)
-        self._rhs = np.full(n, _INF, dtype=np.int64)
-        self._k1 = np.empty(n, dtype=np.int64)
-        self._k2 = np.empty(n, dtype=np.int64)
-        self._node = np.empty(n, dtype=np.int32)
-        self._pos = np.full(n, -1, dtype=np.int32)
-        self._meta = np.zeros(1, dtype=np.int64)
-        w = self._w
-        self._offs = np.array([-w, w, -1, 1, -w - 1, -w + 1, w - 1, w + 1], dtype=np.int64)
-        self._goal = self._index(goal)
-        self._start = self._index(start)
-        self._last = self._start
-        self._km = 0  # key modifier, in cost units
-        self._rhs[self._goal] = 0
-        _update_vertex(self._g, self._rhs, self._k1, self._k2, self._node, self._pos, self._meta,
-                       self._goal, self._start, self._km, w)  # fmt: skip
+        self._gr = np.full(2 * n, _INF, dtype=np.int64)  # g(u) at 2u, rhs(u) at 2u + 1
+        self._nx = np.zeros(n, dtype=np.uint8)  # direction of the successor rhs(u) came from
+        self._pos = np.full(n, -1, dtype=np.int32)  # heap slot of u, -1 when not queued
+        self._heap = np.empty(3 * min(n, 4096), dtype=np.int64)  # (k1, k2, u) per slot; grown on demand
+        g, s = self._index(goal), self._index(start)
+        self._meta = np.array([1, 0, s, s, g, self.rows, self.cols], dtype=np.int64)  # see _M_*; km = 0
+        self._gr[2 * g + 1] = 0
+        self._heap[:3] = (self._octile(s, g), 0, g)  # the goal's key (h(start, goal), 0)
+        self._pos[g] = 0
         self.total_expansions = 0
-        self._diff_idx: npt.NDArray[np.int64] | None = None
-        self._diff_vals: npt.NDArray[np.uint8] | None = None
 
     def _index(self, cell: tuple[int, int]) -> int:
         return (int(cell[0]) + 1) * self._w + int(cell[1]) + 1
@@ -410,48 +585,72 @@ class DStarLite:
     def _cell(self, idx: int) -> tuple[int, int]:
         return (idx // self._w - 1, idx % self._w - 1)
 
+    def _octile(self, a: int, b: int) -> int:
+        """Octile distance between padded indices, in cost units (the kernels' _h, in Python ints)."""
+        ar, ac = divmod(a, self._w)
+        br, bc = divmod(b, self._w)
+        dr, dc = abs(ar - br), abs(ac - bc)
+        return max(dr, dc) * UNIT + min(dr, dc) * _OCT
+
+    def _grow(self, extra: int) -> None:
+        """Enlarge the queue array to hold `extra` more entries (never more than one per vertex)."""
+        size = int(self._meta[_M_SIZE])
+        cap = len(self._heap) // 3
+        new = np.empty(3 * min(self._n, max(size + extra, 2 * cap)), dtype=np.int64)
+        new[: 3 * size] = self._heap[: 3 * size]
+        self._heap = new
+
     @property
     def km(self) -> float:
         """The key modifier of the paper, in cells."""
-        return self._km / UNIT
+        return int(self._meta[_M_KM]) / UNIT
 
     @property
     def start(self) -> tuple[int, int]:
-        return self._cell(self._start)
+        return self._cell(int(self._meta[_M_START]))
 
     @property
     def goal(self) -> tuple[int, int]:
-        return self._cell(self._goal)
+        return self._cell(int(self._meta[_M_GOAL]))
 
     def blocked_mask(self) -> npt.NDArray[np.bool_]:
         return self._pad.reshape(self.rows + 2, self._w)[1:-1, 1:-1].astype(bool)
 
     def move_start(self, cell: tuple[int, int]) -> None:
-        """The tractor is now at `cell`; keys stay valid through the km offset."""
+        """The tractor is now at `cell`; keys stay valid through the km offset (added on the next call)."""
         r, c = int(cell[0]), int(cell[1])
         if not (0 <= r < self.rows and 0 <= c < self.cols):
             check_cell(self.blocked_mask(), (r, c), "start")
-        self._start = self._index((r, c))
+        self._meta[_M_START] = self._index((r, c))
 
-    def _bump_km(self) -> None:
-        if self._last != self._start:
-            self._km += _h(self._last, self._start, self._w)
-            self._last = self._start
+    def _apply(self, rc: npt.NDArray[np.int64], vals: npt.NDArray[np.uint8]) -> int:
+        while True:
+            changed = int(_apply_kernel(self._pad, self._gr, self._nx, self._pos, self._heap, self._meta, rc, vals))
+            if changed != -2:
+                return changed
+            self._grow(9 * len(rc))
 
     def update_cells(self, cells: npt.ArrayLike, blocked: npt.ArrayLike) -> int:
-        """Set cells (K, 2) [row, col] to blocked/free (K,); returns how many actually changed."""
-        rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-        vals = np.broadcast_to(np.asarray(blocked, dtype=bool), (len(rc),)).astype(np.uint8)
+        """Set cells (K, 2) [row, col] to blocked/free (one value, or K); returns how many actually changed."""
+        rc = np.ascontiguousarray(cells, dtype=np.int64)
+        if rc.ndim != 2 or rc.shape[1] != 2:
+            rc = rc.reshape(-1, 2)
+        if blocked is True or blocked is False:  # the common call, without building an array
+            vals = _ONE if blocked else _ZERO
+        else:
+            v = np.asarray(blocked)
+            if v.ndim == 0:
+                vals = _ONE if v else _ZERO
+            else:
+                vals = (v.reshape(-1) != 0).view(np.uint8)
+                if len(vals) != len(rc) and len(vals) != 1:
+                    raise ValueError(f"update_cells: {len(vals)} values for {len(rc)} cells")
         if len(rc) == 0:
             return 0
-        if (rc < 0).any() or (rc[:, 0] >= self.rows).any() or (rc[:, 1] >= self.cols).any():
+        changed = self._apply(rc, vals)
+        if changed < 0:
             raise ValueError("update_cells: a cell lies outside the grid")
-        self._bump_km()
-        idx = (rc[:, 0] + 1) * self._w + rc[:, 1] + 1
-        return int(
-            _apply_changes(self._pad, self._g, self._rhs, self._k1, self._k2, self._node, self._pos, self._meta,
-                           idx, vals, self._start, self._goal, self._km, self._w, self._offs)
-        )
+        return changed
 
     def set_blocked(self, grid: npt.ArrayLike) -> int:
         """Replace the whole mask; only the cells that differ are processed."""
@@ -459,36 +658,26 @@ class DStarLite:
         if new.shape != (self.rows, self.cols):
             raise ValueError(f"set_blocked: shape {new.shape} != {(self.rows, self.cols)}")
         flat = np.ascontiguousarray(new).ravel().view(np.uint8)  # bool -> uint8 without a copy
-        if self._diff_idx is None:  # buffers for the diff, allocated on first use and kept
-            self._diff_idx = np.empty(flat.size, dtype=np.int64)
-            self._diff_vals = np.empty(flat.size, dtype=np.uint8)
-        idx, vals = self._diff_idx, self._diff_vals
-        assert vals is not None
-        n = int(_diff_cells(self._pad, flat, self.rows, self.cols, idx, vals))
-        if n == 0:
+        rc, vals = _diff_kernel(self._pad, flat, self.rows, self.cols)
+        if len(rc) == 0:
             return 0
-        self._bump_km()
-        return int(
-            _apply_changes(self._pad, self._g, self._rhs, self._k1, self._k2, self._node, self._pos, self._meta,
-                           idx[:n], vals[:n], self._start, self._goal, self._km, self._w, self._offs)
-        )
+        return self._apply(rc, vals)
 
     def plan(self) -> GridPath:
         """Bring the search up to date and return the current shortest path from the start."""
-        self._bump_km()
-        if self._pad[self._start]:
-            return GridPath(False, np.empty((0, 2), dtype=np.int64), math.inf, 0)
-        exp = _compute(self._pad, self._g, self._rhs, self._k1, self._k2, self._node, self._pos, self._meta,
-                       self._start, self._goal, self._km, self._w, self._offs)  # fmt: skip
-        self.total_expansions += int(exp)
-        if self._pad[self._start] or self._rhs[self._start] >= _INF:
-            return GridPath(False, np.empty((0, 2), dtype=np.int64), math.inf, int(exp))
-        max_len = self.rows * self.cols + 1
-        idx, cost = _extract(self._pad, self._g, self._start, self._goal, self._w, self._offs, max_len)
-        if len(idx) == 0:
-            return GridPath(False, np.empty((0, 2), dtype=np.int64), math.inf, int(exp))
-        cells = np.column_stack((idx // self._w - 1, idx % self._w - 1)).astype(np.int64)
-        return GridPath(True, cells, float(cost), int(exp))
+        expansions = 0
+        while True:
+            cells, n_side, n_diag, exp, status = _plan_kernel(
+                self._pad, self._gr, self._nx, self._pos, self._heap, self._meta
+            )
+            expansions += exp
+            if status != _GROW:
+                break
+            self._grow(len(self._heap) // 3)  # double the queue array, then resume the search
+        self.total_expansions += expansions
+        if status != _FOUND:
+            return GridPath(False, cells, math.inf, expansions)
+        return GridPath(True, cells, float(n_side + SQRT2 * n_diag), expansions)  # as astar.path_cost sums it
 
 
 def warm_up() -> None:
@@ -499,7 +688,7 @@ def warm_up() -> None:
     ds.move_start((1, 1))
     ds.update_cells([[2, 2], [3, 3]], [True, True])
     ds.plan()
-    ds.update_cells([[2, 2]], [False])
+    ds.update_cells([[2, 2]], False)
     ds.plan()
     free[3, 3] = True
     ds.set_blocked(free)  # the diff kernel, the path the navigator's planner takes
