@@ -80,27 +80,26 @@ def _geodetic_tau(tau_p: float) -> float:
 _JALPHA = tuple(j * a for j, a in enumerate(_ALPHA, start=1))
 
 
-def _clenshaw(coeffs: tuple[float, ...], two_zeta: complex) -> complex:
-    """sum_j a_j sin(j * 2z) for complex 2z by Clenshaw's recurrence (Karney 2011, sec. 6), 6 terms unrolled."""
-    c = 2.0 * cmath.cos(two_zeta)
+def _clenshaw_b(coeffs: tuple[float, ...], c: complex) -> tuple[complex, complex]:
+    """(b1, b2) of Clenshaw's recurrence b_j = a_j + c b_(j+1) - b_(j+2), c = 2 cos(2z), 6 terms unrolled."""
     a1, a2, a3, a4, a5, a6 = coeffs
     b5 = a5 + c * a6
     b4 = a4 + c * b5 - a6
     b3 = a3 + c * b4 - b5
     b2 = a2 + c * b3 - b4
-    b1 = a1 + c * b2 - b3
+    return a1 + c * b2 - b3, b2
+
+
+def _clenshaw(coeffs: tuple[float, ...], two_zeta: complex) -> complex:
+    """sum_j a_j sin(j * 2z) for complex 2z (Karney 2011, sec. 6)."""
+    b1, _ = _clenshaw_b(coeffs, 2.0 * cmath.cos(two_zeta))
     return b1 * cmath.sin(two_zeta)
 
 
 def _clenshaw_cos(coeffs: tuple[float, ...], two_zeta: complex) -> complex:
     """sum_j a_j cos(j * 2z), the same recurrence."""
     c = 2.0 * cmath.cos(two_zeta)
-    a1, a2, a3, a4, a5, a6 = coeffs
-    b5 = a5 + c * a6
-    b4 = a4 + c * b5 - a6
-    b3 = a3 + c * b4 - b5
-    b2 = a2 + c * b3 - b4
-    b1 = a1 + c * b2 - b3
+    b1, b2 = _clenshaw_b(coeffs, c)
     return b1 * 0.5 * c - b2
 
 
