@@ -278,3 +278,35 @@ def test_replanning_benchmark_reports_within_and_beyond_lidar_range() -> None:
     within = sum(not r["beyond_lidar_range"] for r in placements.values())
     assert within == 4 and out["within_lidar_range"]["cases"] == 2 * within
     assert out["overall"]["cases"] == 2 * len(placements)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_every_finite_rhs_comes_through_its_successor_byte(seed: int) -> None:
+    """rhs(s) = c(s, nx(s)) + g(nx(s)) for every vertex with a finite rhs, after any changes and moves.
+
+    The raise step relies on it: it recomputes only the predecessors whose successor byte names the
+    raised vertex (a tie through another successor keeps its rhs), so a broken byte would miss a repair.
+    """
+    rng = np.random.default_rng(300 + seed)
+    for _ in range(10):
+        rows, cols = (int(v) for v in rng.integers(5, 35, 2))
+        blocked, start, goal = random_grid(rng, rows, cols, float(rng.uniform(0.05, 0.35)))
+        ds = DStarLite(blocked, start, goal)
+        res = ds.plan()
+        for _step in range(6):
+            rhs, g = ds._gr[1::2], ds._gr[::2]
+            u = np.flatnonzero(rhs < dsl._INF)
+            u = u[u != ds._index(goal)]
+            d = ds._nx[u].astype(np.int64)
+            succ = u + dsl._DR[d] * ds._w + dsl._DC[d]
+            assert np.array_equal(rhs[u], g[succ] + dsl._CST[d])
+            if res.found and len(res.cells) > 2:
+                ds.move_start(tuple(res.cells[2]))
+            cells = rng.integers(0, [rows, cols], size=(4, 2))
+            for r, c in cells:
+                if (r, c) not in (ds.start, goal):
+                    blocked[r, c] = not blocked[r, c]
+            ds.set_blocked(blocked)
+            res = ds.plan()
+            a = astar(blocked, ds.start, goal, EXACT_WEIGHTS)
+            assert res.found == a.found and (not res.found or res.cost == pytest.approx(a.cost, abs=1e-9))

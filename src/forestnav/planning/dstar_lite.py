@@ -2,7 +2,9 @@
 
 Source: S. Koenig & M. Likhachev (2002), "D* Lite", AAAI-02, Figure 4 (the optimized version:
 backward search from the goal, key modifier km, lazy key updates on pop, rhs(s) recomputed
-after a raise only when it was c(s, u) + g_old(u), rhs(u) of a raised u kept as it is).
+after a raise only when it was c(s, u) + g_old(u), rhs(u) of a raised u kept as it is). The
+raise test reads s's successor byte instead (is u the successor rhs(s) came from): the same
+recomputations but the ties through another successor, whose rhs keeps its value anyway.
 
 Cost model identical to `forestnav.planning.astar` with weights (1, 0, 0): side steps 1,
 diagonal steps sqrt(2) (held as exact fixed-point integers), blocked cells cannot be entered, no
@@ -358,8 +360,8 @@ def _plan_kernel(pad: npt.NDArray[np.uint8], gr: npt.NDArray[np.int64], nx: npt.
                 d = _LOWBIT[m]
                 m &= m - 1
                 s = u + offs[d]
-                if s == goal or gr[2 * s + 1] != gu + _CST[d]:
-                    continue  # Figure 4: only a predecessor whose rhs came through u is recomputed
+                if nx[s] != _OPP[d] or s == goal:
+                    continue  # Figure 4: only a predecessor whose rhs came through u is recomputed (below)
                 r, nd = _best_succ(pad, gr, s, w, offs)
                 gr[2 * s + 1] = r
                 nx[s] = nd
