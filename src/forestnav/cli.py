@@ -72,7 +72,7 @@ def entry() -> None:
     """The console script: `main`, then exit without the interpreter's last full garbage collection.
 
     Everything is written and closed by then; freezing the heap skips a traversal of every object
-    that costs ~20 ms, a tenth of a simulated run's start-up and teardown.
+    that costs ~20 ms at exit (of a ~0.6 s square run).
     """
     code = main()
     gc.freeze()
