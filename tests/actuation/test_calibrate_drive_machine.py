@@ -26,14 +26,13 @@ from sbp.imu import MsgImuAux, MsgImuRaw
 from sbp.navigation import MsgPosLLH
 
 from forestnav.actuation import protocol as p
-from forestnav.actuation.calibrate_drive import RampConfig, calibrate_drive
+from forestnav.actuation.calibrate_drive import RampConfig, calibrate_drive, slope_speed_mps
 from forestnav.actuation.emulator import FirmwareEmulator, PtyEmulatorRunner
 from forestnav.actuation.link import LinkLostError, SerialLink
 from forestnav.actuation.machine_backend import (
     MachineBackendConfig,
     MachineDriveBackend,
     reference_speed_mps,
-    slope_speed_mps,
 )
 from forestnav.cli import build_parser
 from forestnav.commands.calibrate_drive import calibrate_on, run_machine

@@ -12,6 +12,7 @@ alike; turning ramps them in opposite directions.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -58,6 +59,14 @@ class LevelFit:
     dead_band: float  # fitted level at which motion starts
     slope_per_level: float  # response per level in the linear part
     samples: tuple[RampSample, ...]
+
+
+def slope_speed_mps(ts: Sequence[float], xs: Sequence[float], ys: Sequence[float]) -> float:
+    """Ground speed (both backends) as the norm of the least-squares slopes of x(t) and y(t)."""
+    t = np.asarray(ts, dtype=float)
+    vx = np.polyfit(t, np.asarray(xs, dtype=float), 1)[0]
+    vy = np.polyfit(t, np.asarray(ys, dtype=float), 1)[0]
+    return float(math.hypot(vx, vy))
 
 
 def fit_ramp(samples: list[RampSample], moving: float, saturation_gain: float) -> LevelFit:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from forestnav.actuation.calibrate_drive import slope_speed_mps
 from forestnav.actuation.link import LinkLostError, LinkState, LinkStatus, SerialLink
 from forestnav.core.errors import CalibrationError, ConfigError, LinkError
 from forestnav.core.types import FixMode, GnssFix, Imu, Measurement, TrackLevels
@@ -70,13 +71,6 @@ def reference_speed_mps(antenna_speed_mps: float, w_radps: float, fwd_m: float, 
     along_sq = max(0.0, antenna_speed_mps * antenna_speed_mps - cross * cross)
     return w_radps * left_m + math.sqrt(along_sq)
 
-
-def slope_speed_mps(ts: Sequence[float], xs: Sequence[float], ys: Sequence[float]) -> float:
-    """Ground speed as the norm of the least-squares slopes of x(t) and y(t)."""
-    t = np.asarray(ts, dtype=float)
-    vx = np.polyfit(t, np.asarray(xs, dtype=float), 1)[0]
-    vy = np.polyfit(t, np.asarray(ys, dtype=float), 1)[0]
-    return float(math.hypot(vx, vy))
 
 
 class MachineDriveBackend:

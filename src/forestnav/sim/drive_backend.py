@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from forestnav.actuation.calibrate_drive import slope_speed_mps
 from forestnav.core.types import FixMode, Pose2D, TrackLevels
 from forestnav.geo.frames import antenna_to_reference
 from forestnav.sim.scenario import Scenario
@@ -53,10 +54,7 @@ class SimDriveBackend:
         w = float(np.mean(gyro)) - self.gyro_bias_radps if gyro else 0.0
         if len(ts) < 3:
             return 0.0, w
-        t = np.array(ts)
-        vx = np.polyfit(t, np.array(xs), 1)[0]
-        vy = np.polyfit(t, np.array(ys), 1)[0]
-        return float(np.hypot(vx, vy)), w
+        return slope_speed_mps(ts, xs, ys), w
 
     def hold(self, levels: TrackLevels, duration_s: float, measure_s: float) -> tuple[float, float]:
         self.tractor.set_levels(levels)
