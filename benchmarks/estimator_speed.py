@@ -22,6 +22,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from forestnav.assembly import build_estimator
 from forestnav.core.types import Measurement, Twist
 from forestnav.navigator import Navigator
 from forestnav.sim import runner
@@ -78,7 +79,7 @@ def load_reference(scenario: Scenario) -> Callable[[], Any]:
     mod = importlib.util.module_from_spec(spec)
     sys.modules["ekf_reference"] = mod
     spec.loader.exec_module(mod)
-    ekf = runner.build_estimator(scenario, "ekf")
+    ekf = build_estimator(runner.run_profile(scenario), scenario.mission, "ekf")
     cfg = mod.EkfConfig(**{k: getattr(ekf.config, k) for k in mod.EkfConfig.__dataclass_fields__})  # type: ignore[attr-defined]
 
     def make() -> Any:
@@ -96,7 +97,8 @@ def main() -> int:
     scenario = load_scenario(args.scenario)
     calls = record(scenario)
     makers: dict[str, Callable[[], Any]] = {
-        name: (lambda name=name: runner.build_estimator(scenario, name)) for name in ("gnss_compass", "ekf")
+        name: (lambda name=name: build_estimator(runner.run_profile(scenario), scenario.mission, name))
+        for name in ("gnss_compass", "ekf")
     }
     if not args.no_reference and REFERENCE.exists():
         makers["ekf_reference"] = load_reference(scenario)

@@ -6,7 +6,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 from pathlib import Path
@@ -25,7 +24,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
     tilt = math.radians(args.tilt_deg)
-    sc = dataclasses.replace(load_scenario(args.scenario), terrain=TerrainConfig(tilt, tilt))
+    sc = load_scenario(args.scenario).with_world(terrain=TerrainConfig(tilt, tilt))
     print(json.dumps({"tilt_deg": args.tilt_deg, **heading_study(sc, args.seed)}))
     return 0
 

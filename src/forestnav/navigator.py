@@ -17,8 +17,10 @@ from forestnav.control.common import MotionConfig, align_command
 from forestnav.core.errors import GoalInObstacleError, NoPathError
 from forestnav.core.types import (
     ZERO_TWIST,
+    Engage,
     EStop,
     Imu,
+    LinkHealth,
     Measurement,
     ObstacleBox,
     ObstacleBoxes,
@@ -50,11 +52,44 @@ NO_PATH_RETRY_S = 1.0  # with no path, try again this often (ghosts decay, peopl
 
 @dataclass(frozen=True)
 class Geometry:
-    """What the navigator must know of the machine's shape and sensor mounts (body frame)."""
+    """What the navigator must know of the machine's shape and sensor mounts (body frame).
+
+    LiDAR boxes arrive in the LiDAR's frame, at (lidar_fwd_m, lidar_left_m) turned by lidar_yaw_rad;
+    person detections in the camera's frame, likewise. Boxes are kept in a frame at (lidar_fwd_m, 0)
+    with the body's axes, which is what the grid and the supervisor take.
+    """
 
     length_m: float = 2.0
     width_m: float = 1.4
     lidar_fwd_m: float = 0.9
+    lidar_left_m: float = 0.0
+    lidar_yaw_rad: float = 0.0
+    camera_fwd_m: float = 0.0
+    camera_left_m: float = 0.0
+    camera_yaw_rad: float = 0.0
+
+
+def _to_lidar_axes(boxes: tuple[ObstacleBox, ...], g: Geometry) -> tuple[ObstacleBox, ...]:
+    """Boxes from a LiDAR mounted off the centre line or turned, into the body-aligned LiDAR frame."""
+    if g.lidar_left_m == 0.0 and g.lidar_yaw_rad == 0.0:
+        return boxes
+    c, s = math.cos(g.lidar_yaw_rad), math.sin(g.lidar_yaw_rad)
+    return tuple(
+        ObstacleBox(c * b.x_m - s * b.y_m, s * b.x_m + c * b.y_m + g.lidar_left_m, b.length_m, b.width_m,
+                    math.remainder(b.yaw_rad + g.lidar_yaw_rad, 2.0 * math.pi))
+        for b in boxes
+    )
+
+
+def _to_body(people: tuple[PersonDetection, ...], g: Geometry) -> tuple[PersonDetection, ...]:
+    """Person detections in the camera's frame, into the body frame (ranges from the reference point)."""
+    if g.camera_fwd_m == 0.0 and g.camera_left_m == 0.0 and g.camera_yaw_rad == 0.0:
+        return people
+    c, s = math.cos(g.camera_yaw_rad), math.sin(g.camera_yaw_rad)
+    return tuple(
+        PersonDetection(g.camera_fwd_m + c * p.x_m - s * p.y_m, g.camera_left_m + s * p.x_m + c * p.y_m)
+        for p in people
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,7 +113,7 @@ class Navigator:
     def __init__(
         self,
         *,
-        start_xy: tuple[float, float],
+        start_xy: tuple[float, float] | None,
         waypoints: list[tuple[float, float]],
         estimator: Estimator,
         controller: Controller,
@@ -103,11 +138,14 @@ class Navigator:
         self.geometry = geometry
         self.dt_s = 1.0 / control_rate_hz
         self.geofence = geofence
-        self.link_ok = True  # set by the actuation adapter each tick (serial link health)
+        self._link_ok = True  # until an actuator reports otherwise (LinkHealth)
+        self._link_reason = ""
+        self._engaged = True  # the simulator runs from the first tick; drive and ROS send Engage
         self._estop = False
         self._reset = False
         self._safety_memory = SafetyMemory()
         self._people: tuple[PersonDetection, ...] = ()
+        self._people_t: float | None = None
         self._boxes: tuple[ObstacleBox, ...] = ()
         self._boxes_t: float | None = None
         self._last_cmd = ZERO_TWIST
@@ -120,11 +158,42 @@ class Navigator:
         self.notes: list[str] = []  # one line per thing the run summary should report (moved goals, no path)
         self._note_keys: set[str] = set()
         self.replans = 0
+        self.cancelled = False
         self._was_stopped = True
 
     @property
     def done(self) -> bool:
         return self.mission.phase is Phase.DONE
+
+    @property
+    def link_ok(self) -> bool:
+        return self._link_ok
+
+    @property
+    def engaged(self) -> bool:
+        return self._engaged
+
+    def replace_mission(
+        self, waypoints: list[tuple[float, float]], start_xy: tuple[float, float] | None = None
+    ) -> None:
+        """A new mission from the next tick; its first line starts at the current estimate (or `start_xy`)."""
+        self.mission = MissionExecutor(start_xy, waypoints, self.mission_cfg, self.motion)
+        self._forget_plan()
+
+    def cancel_mission(self) -> None:
+        """End the mission here: the machine stops and the navigator reports DONE (not completed)."""
+        self.mission.phase = Phase.DONE
+        self.cancelled = True
+        self._forget_plan()
+
+    def _forget_plan(self) -> None:
+        self.controller.reset()
+        self.planner.reset()
+        self._tracker = None
+        self._planned_goal = -1
+        self._retry_plan_s = -math.inf
+        self._no_path = None
+        self._note_keys.clear()
 
     def _take(self, measurements: Sequence[Measurement]) -> None:
         for m in measurements:
@@ -134,10 +203,16 @@ class Navigator:
                 self._estop = m.pressed
                 self._reset = self._reset or m.reset
             elif isinstance(m, PersonDetections):
-                self._people = m.people
+                self._people = _to_body(m.people, self.geometry)
+                self._people_t = m.t_s if self._people_t is None else max(self._people_t, m.t_s)
             elif isinstance(m, ObstacleBoxes):
-                self._boxes = m.boxes
+                self._boxes = _to_lidar_axes(m.boxes, self.geometry)
                 self._boxes_t = m.t_s
+            elif isinstance(m, LinkHealth):
+                self._link_ok = m.ok
+                self._link_reason = m.reason
+            elif isinstance(m, Engage):
+                self._engaged = m.engaged
 
     def _note(self, key: str, text: str) -> None:
         """Keep the first note of each kind per goal: replanning repeats them with other numbers."""
@@ -154,7 +229,7 @@ class Navigator:
         sensor = Pose2D(p.x_m + self.geometry.lidar_fwd_m * c, p.y_m + self.geometry.lidar_fwd_m * s, p.yaw_rad)
         for m in measurements:
             if isinstance(m, ObstacleBoxes):
-                grid.update(m.t_s, sensor, m.boxes)
+                grid.update(m.t_s, sensor, _to_lidar_axes(m.boxes, self.geometry))
         grid.decay(now_s)
 
     def _plan(self, now_s: float, state: State) -> None:
@@ -233,10 +308,14 @@ class Navigator:
         self._take(measurements)
         state = self.estimator.update(now_s, measurements, self._last_cmd)
         self._update_map(now_s, state, measurements)
-        phase = self.mission.update(now_s, state, self.dt_s, moving_allowed=not self._was_stopped)
+        held = not self._engaged
+        if held:  # not RUNNING: the mission neither starts nor advances
+            phase = self.mission.phase
+        else:
+            phase = self.mission.update(now_s, state, self.dt_s, moving_allowed=not self._was_stopped)
         reference: Reference | None = None
         no_path = False
-        if phase is Phase.DONE or not state.valid:
+        if held or phase is Phase.DONE or not state.valid:
             wanted = ZERO_TWIST
         elif phase is Phase.ALIGN:
             wanted = align_command(state.pose.yaw_rad, self.mission.target_yaw(state), self.motion)
@@ -260,11 +339,14 @@ class Navigator:
             half_length_m=0.5 * self.geometry.length_m,
             half_width_m=0.5 * self.geometry.width_m,
             geofence=self.geofence,
-            link_ok=self.link_ok,
+            link_ok=self._link_ok,
+            last_people_t_s=self._people_t,
         )
         decision, self._safety_memory = decide(now_s, state, inputs, wanted, self.safety, self._safety_memory)
         if no_path and decision.action is not Action.STOP:
             decision = Decision(Action.STOP, ZERO_TWIST, StopReason.NO_PATH)
+        elif held and decision.action is not Action.STOP:
+            decision = Decision(Action.STOP, ZERO_TWIST, StopReason.PAUSED)
         cmd = decision.cmd  # ZERO_TWIST when DONE: `wanted` was zero already
         self._was_stopped = decision.action is Action.STOP
         self._last_cmd = cmd

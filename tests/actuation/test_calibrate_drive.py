@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
@@ -21,8 +20,8 @@ SQUARE = Path(__file__).resolve().parents[2] / "scenarios" / "square.yaml"
 @pytest.mark.parametrize(("straight", "turn"), [(66.0, 82.0), (58.0, 90.0)])
 def test_stationary_calibration_recovers_the_minimum_levels_within_3(straight: float, turn: float) -> None:
     sc = load_scenario(SQUARE)
-    sc = dataclasses.replace(
-        sc, tractor=TractorConfig(deadband_straight_level=straight, deadband_turn_level=turn, saturation_level=110.0)
+    sc = sc.with_world(
+        tractor=TractorConfig(deadband_straight_level=straight, deadband_turn_level=turn, saturation_level=110.0)
     )
     result = calibrate_drive(SimDriveBackend(sc, seed=3), RampConfig(step_level=2))
     assert abs(result.straight.min_level - straight) <= 3

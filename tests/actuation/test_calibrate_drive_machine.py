@@ -11,7 +11,6 @@ how long we wait for bytes to cross the pty; nothing asserts a wall-clock durati
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import math
 import os
 import re
@@ -100,15 +99,15 @@ class SimulatedMachine:
         self.runner = PtyEmulatorRunner(FirmwareEmulator())
         self.link = SerialLink.open(self.runner.slave_path, now_s=0.0) if open_link else None
         self.tcp: socket.socket | None = None  # when set, what the receiver sends goes out on this connection
-        self.tractor = TractorModel(scenario.tractor, Pose2D(0.0, 0.0, 0.0))
-        self.gnss = GnssModel(scenario.sensors, scenario.frame, gnss_rng)
-        self.imu = ImuModel(scenario.sensors.imu, imu_rng)
+        self.tractor = TractorModel(scenario.world.tractor, Pose2D(0.0, 0.0, 0.0))
+        self.gnss = GnssModel(scenario.world.sensors, scenario.frame, gnss_rng)
+        self.imu = ImuModel(scenario.world.sensors.imu, imu_rng)
         self.gnss_format = gnss_format
         self.gnss_out = MemorySource()
         self.imu_out = MemorySource() if gnss_format == "nmea" else self.gnss_out  # NMEA carries no IMU
         self.imu_out.buf += MsgImuAux(sender=0x42, imu_type=0, temp=0, imu_conf=IMU_CONF).to_binary()
         self.k = 0  # physics steps since t = 0
-        self.fix_mode = scenario.gnss_mode
+        self.fix_mode = scenario.world.gnss_mode
         self.float_from_s: float | None = None  # the fix degrades to RTK float from here
         self.cut_at_s: float | None = None
         self.cut_both_ways = True  # False: only the MCU -> host line is cut (the MCU still hears the host)
@@ -188,7 +187,7 @@ class SimulatedMachine:
         else:
             streams = [StreamReader(self.gnss_out, SbpParser())]
         assert self.link is not None
-        s = self.scenario.sensors
+        s = self.scenario.world.sensors
         cfg = MachineBackendConfig(antenna_fwd_m=s.antenna_fwd_m, antenna_left_m=s.antenna_left_m)
         return MachineDriveBackend(self.link, streams, self.clock, self.sleep, config=cfg)
 
@@ -202,8 +201,8 @@ class SimulatedMachine:
 
 def scenario_with(straight: float, turn: float, saturation: float = 110.0) -> Scenario:
     sc = load_scenario(SQUARE)
-    return dataclasses.replace(sc, tractor=TractorConfig(deadband_straight_level=straight,
-                                                         deadband_turn_level=turn, saturation_level=saturation))
+    return sc.with_world(tractor=TractorConfig(deadband_straight_level=straight,
+                                               deadband_turn_level=turn, saturation_level=saturation))
 
 
 @pytest.fixture
@@ -323,7 +322,7 @@ def test_ctrl_c_during_the_cli_machine_run_zeroes_the_levels(machine_factory: li
 
 
 def test_a_float_fix_is_refused_before_the_machine_moves(machine_factory: list[SimulatedMachine]) -> None:
-    sc = dataclasses.replace(scenario_with(66.0, 82.0), gnss_mode=FixMode.RTK_FLOAT)
+    sc = scenario_with(66.0, 82.0).with_world(gnss_mode=FixMode.RTK_FLOAT)
     m = new_machine(machine_factory, sc, fmt="nmea")  # GGA quality 5, IMU on a separate SBP stream
     with pytest.raises(CalibrationError, match="GNSS fix was rtk_float at rest, before ramping; "
                                                "calibration needs rtk_fixed"):

@@ -81,16 +81,16 @@ def test_terrain_gain_changes_the_mission_time_as_the_speed_does() -> None:
 def test_each_controller_is_configured_under_its_own_name_in_the_scenario() -> None:
     import math
 
+    from forestnav.assembly import build_controller
     from forestnav.core.errors import ScenarioError
-    from forestnav.sim.runner import build_controller
     from forestnav.sim.scenario import parse_scenario
 
     base = "name: t\nstart: {x: 0, y: 0}\nwaypoints: [[5, 0]]\ncontroller: vector_field\n"
     sections = "controllers:\n  vector_field: {chi_inf_deg: 30, k_per_m: 2}\n  stanley: {gain_k_per_s: 3}\n"
     sc = parse_scenario(base + sections)
-    vf = build_controller(sc, "vector_field")
+    vf = build_controller(sc.profile, "vector_field")
     assert vf.cfg.chi_inf_rad == pytest.approx(math.radians(30.0)) and vf.cfg.k_per_m == 2.0  # type: ignore[attr-defined]
-    assert build_controller(sc, "stanley").cfg.gain_k_per_s == 3.0  # type: ignore[attr-defined]
+    assert build_controller(sc.profile, "stanley").cfg.gain_k_per_s == 3.0  # type: ignore[attr-defined]
     with pytest.raises(ScenarioError, match=r"controllers\.pure_pursuit\.lookahead_time: .*lookahead_time_s"):
         parse_scenario(base + "controllers: {pure_pursuit: {lookahead_time: 1.0}}\n")
     with pytest.raises(ScenarioError, match=r"controllers\.bang_bang: .*min_closing_rad"):

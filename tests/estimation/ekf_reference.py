@@ -3,7 +3,9 @@
 Test-only. The filter is the original code verbatim; it is not registered as a plugin
 (the name "ekf" belongs to the real one), and the magnetometer heading chain it used
 (calibration apply, tilt compensation, the complementary attitude filter) is copied
-below as it was, so that changes to forestnav.sensing are checked against it too.
+below as it was, so that changes to forestnav.sensing are checked against it too. The
+dual-antenna heading update (GnssHeading) was added to both later; here it is written in
+the same numpy form as the magnetometer's, as the oracle for the hand-written one.
 
 Planar extended Kalman filter for the tractor's reference point (local ENU).
 
@@ -38,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from forestnav.core.angles import angle_diff, wrap_pi
-from forestnav.core.types import FixMode, GnssFix, Imu, MagField, Measurement, Pose2D, State, Twist
+from forestnav.core.types import FixMode, GnssFix, GnssHeading, Imu, MagField, Measurement, Pose2D, State, Twist
 from forestnav.geo.frames import LocalFrame, antenna_to_reference, reference_to_antenna
 from forestnav.sensing.calibration import MagCalibration
 
@@ -63,6 +65,10 @@ class EkfConfig:
     declination_deg: float = 0.0  # magnetic declination at the site (east positive)
     use_gyro: bool = True
     use_mag: bool = True
+    sigma_gnss_heading_rad: float = math.radians(0.5)
+    gnss_heading_offset_rad: float = 0.0
+    use_gnss_heading: bool = True
+    gnss_heading_fresh_s: float = 2.0
     # process model
     tau_v_s: float = 0.5  # speed response time constant of the drive train
     tau_w_s: float = 0.3  # yaw-rate response time constant
@@ -138,9 +144,11 @@ class ReferenceEkf:
         self.fix_mode = FixMode.NONE
         self.last_fix_t_s: float | None = None
         self.last_heading_t_s: float | None = None
+        self.last_gnss_heading_t_s: float | None = None
         self._pending_fix: tuple[float, float, float, float, FixMode] | None = None  # (t, x_ant, y_ant, sigma, mode)
         self._pos_rejects: list[float] = []  # times of consecutive rejected fixes
         self._yaw_rejects: list[float] = []
+        self._gnss_yaw_rejects: list[float] = []
         # (t_s, predicted-only antenna x, y and yaw accumulated since reset, P) for late measurements
         self._history: deque[tuple[float, FloatArray, FloatArray]] = deque()
         self._odo = np.zeros(3)
@@ -165,13 +173,15 @@ class ReferenceEkf:
         for m in sorted(measurements, key=lambda m: m.t_s):
             if isinstance(m, Imu):
                 imu_batch.append(m)
-            elif isinstance(m, GnssFix | MagField):
+            elif isinstance(m, GnssFix | MagField | GnssHeading):
                 self._on_imu_batch(imu_batch)  # the filter must reach the fix's time with what came before
                 imu_batch = []
                 if isinstance(m, GnssFix):
                     self._on_fix(m)
-                else:
+                elif isinstance(m, MagField):
                     self._on_mag(m)
+                else:
+                    self._on_gnss_heading(m)
         self._on_imu_batch(imu_batch)
         self._predict_to(now_s)
         return self.state()
@@ -190,6 +200,7 @@ class ReferenceEkf:
             last_fix_t_s=self.last_fix_t_s,
             last_heading_t_s=self.last_heading_t_s,
             valid=valid,
+            last_gnss_heading_t_s=self.last_gnss_heading_t_s,
         )
 
     # ------------------------------------------------------------------ prediction
@@ -468,10 +479,68 @@ class ReferenceEkf:
         self._yaw_rejects.append(mag.t_s)
         span = self._yaw_rejects[-1] - self._yaw_rejects[0]
         if len(self._yaw_rejects) >= c.reinit_after_rejections and span >= c.reinit_after_s:
+            g = self.last_gnss_heading_t_s
+            if g is not None and mag.t_s - g <= c.gnss_heading_fresh_s:
+                self._yaw_rejects.clear()
+                return
             self.s[YAW] = yaw
             self.P[YAW, YAW] = max(self.P[YAW, YAW], c.sigma_mag_yaw_rad**2)
             self.reinits += 1
             self._yaw_rejects.clear()
+
+    def _on_gnss_heading(self, head: GnssHeading) -> None:
+        c = self.config
+        if not c.use_gnss_heading:
+            return
+        if not math.isfinite(head.yaw_rad):
+            self.rejected["gnss_heading_invalid"] += 1
+            return
+        yaw = wrap_pi(head.yaw_rad + self.frame.convergence_rad - c.gnss_heading_offset_rad)
+        var = c.sigma_gnss_heading_rad**2
+        if c.use_reported_sigma and math.isfinite(head.sigma_rad):
+            var = max(c.sigma_gnss_heading_rad, head.sigma_rad) ** 2
+        if not self.has_heading:
+            self._advance(head.t_s)
+            self.s[YAW] = yaw
+            self.P[YAW, :] = 0.0
+            self.P[:, YAW] = 0.0
+            self.P[YAW, YAW] = var
+            self.has_heading = True
+            self.last_heading_t_s = self.last_gnss_heading_t_s = head.t_s
+            self.accepted["gnss_heading_init"] += 1
+            if self._pending_fix is not None:
+                self._init_position()
+            return
+        z = np.array([yaw])
+        R = np.array([[var]])
+        if not self._advance(head.t_s):
+            snap = self._snapshot_at(head.t_s)
+            if snap is None:
+                self.rejected["gnss_heading_too_late"] += 1
+                return
+            z = np.array([wrap_pi(yaw + self._odo[2] - snap[0][2])])
+            R = R + max(0.0, self.P[YAW, YAW] - snap[1][YAW, YAW])
+            self.accepted["gnss_heading_late"] += 1
+        H = np.zeros((1, N_STATE))
+        H[0, YAW] = 1.0
+        ok, _ = self._correct(z, np.array([self.s[YAW]]), H, R, c.gate_chi2_heading, angle_rows=(0,))
+        if ok:
+            self._gnss_yaw_rejects.clear()
+            self.accepted["gnss_heading"] += 1
+            for name in ("last_gnss_heading_t_s", "last_heading_t_s"):
+                prev = getattr(self, name)
+                setattr(self, name, head.t_s if prev is None else max(prev, head.t_s))
+            return
+        self.rejected["gnss_heading_gate"] += 1
+        self._gnss_yaw_rejects.append(head.t_s)
+        span = self._gnss_yaw_rejects[-1] - self._gnss_yaw_rejects[0]
+        if len(self._gnss_yaw_rejects) >= c.reinit_after_rejections and span >= c.reinit_after_s:
+            xa, ya = reference_to_antenna(self.s[X], self.s[Y], self.s[YAW], self.lever_fwd_m, self.lever_left_m)
+            self.s[X], self.s[Y] = antenna_to_reference(xa, ya, yaw, self.lever_fwd_m, self.lever_left_m)
+            self.s[YAW] = yaw
+            self.P[YAW, YAW] = max(self.P[YAW, YAW], var)
+            self.reinits += 1
+            self._gnss_yaw_rejects.clear()
 
 
 def _inv_small(S: FloatArray) -> FloatArray | None:

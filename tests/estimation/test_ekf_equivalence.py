@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 from test_ekf import FRAME, LEVER_FWD_M, LEVER_LEFT_M, Drive, simulate
 
+from forestnav.assembly import build_estimator
 from forestnav.core.types import FixMode, GnssFix, MagField, Measurement, State, Twist
 from forestnav.estimation.ekf import EkfConfig, EkfEstimator
 from forestnav.navigator import Navigator
@@ -128,7 +129,7 @@ def square_mission(monkeypatch: pytest.MonkeyPatch) -> tuple[Stream, Any]:
     monkeypatch.setattr(Navigator, "step", rec)
     runner.simulate(sc)
     monkeypatch.setattr(Navigator, "step", orig)
-    return calls, runner.build_estimator(sc, "ekf")
+    return calls, build_estimator(runner.run_profile(sc), sc.mission, "ekf")
 
 
 def _pair(new: EkfEstimator) -> Any:

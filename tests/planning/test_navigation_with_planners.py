@@ -40,7 +40,7 @@ def test_goal_inside_an_obstacle_is_moved_and_the_mission_completes(planner: str
 
 @pytest.mark.parametrize("planner", ["astar", "dstar_lite"])
 def test_fully_blocked_segment_ends_in_a_safe_stop_with_the_reason(planner: str) -> None:
-    sc = load_scenario(SC / "planning" / "blocked_segment.yaml").with_overrides(duration_limit_s=40.0)
+    sc = load_scenario(SC / "planning" / "blocked_segment.yaml").with_world(duration_limit_s=40.0)
     s = simulate(sc, planner=planner).summary
     assert s["completed"] is False and s["collisions"] == 0
     assert s["stops"].get("no_path", 0) >= 1

@@ -36,10 +36,10 @@ def test_estop_latency_is_zero_ticks_in_every_fault_run() -> None:
         r = simulate(scenario, seed=seed)
         tr = r.trace
         for k, t in enumerate(tr.t_s):
-            if scenario.estop_pressed_at(t):
+            if scenario.world.estop_pressed_at(t):
                 assert (tr.v_cmd_mps[k], tr.w_cmd_radps[k], tr.left_level[k], tr.right_level[k]) == (0, 0, 0, 0)
         # the second press is reset 3 s after release: the latch holds the machine until then
-        ev = scenario.estop[1]
+        ev = scenario.world.estop[1]
         held = [
             k for k, t in enumerate(tr.t_s) if ev.t_s + ev.duration_s <= t < ev.t_s + ev.duration_s + ev.reset_delay_s
         ]
@@ -51,7 +51,7 @@ def test_people_are_never_inside_the_stop_radius_while_moving() -> None:
     s = simulate(scenario, seed=4).summary
     assert s["unsafe_events"] == 0
     assert s["stops"]["person"] >= 1
-    assert s["min_person_distance_m"] > scenario.safety.person_stop_radius_m
+    assert s["min_person_distance_m"] > scenario.profile.safety.person_stop_radius_m
 
 
 def test_a_person_walking_into_a_moving_tractor_is_counted_as_unsafe_when_safety_is_off(tmp_path: Path) -> None:
@@ -59,10 +59,9 @@ def test_a_person_walking_into_a_moving_tractor_is_counted_as_unsafe_when_safety
     scenario = load_scenario(FAULTS / "people_crossing.yaml")
     from dataclasses import replace
 
-    off = replace(
-        scenario,
+    off = scenario.with_profile(
         safety=replace(
-            scenario.safety,
+            scenario.profile.safety,
             person_stop_radius_m=5.0,
             person_stop_margin_m=0.0,
             person_slow_radius_m=0.0,

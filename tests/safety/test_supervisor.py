@@ -34,6 +34,7 @@ def inputs(now: float = 10.0, **kw: object) -> SafetyInputs:
         people=(),
         boxes=(),
         last_obstacles_t_s=now - 0.05,
+        last_people_t_s=now - 0.05,
         lidar_fwd_m=0.9,
         half_length_m=1.0,
         half_width_m=0.7,

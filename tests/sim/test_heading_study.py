@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
@@ -15,7 +14,7 @@ MULTIPATH = Path(__file__).resolve().parents[2] / "scenarios" / "multipath.yaml"
 
 def test_fused_heading_is_within_a_degree_where_the_raw_compass_is_tens_of_degrees_off() -> None:
     tilt = math.radians(4.0)
-    sc = dataclasses.replace(load_scenario(MULTIPATH), terrain=TerrainConfig(tilt, tilt))
+    sc = load_scenario(MULTIPATH).with_world(terrain=TerrainConfig(tilt, tilt))
     r = heading_study(sc, seed=1)
     assert r["completed"] is True and r["samples"] > 3000
     assert r["raw_rmse_deg"] > 15.0  # hard and soft iron uncorrected

@@ -53,7 +53,7 @@ def test_another_seed_gives_another_run(capsys: pytest.CaptureFixture[str]) -> N
 
 def test_estop_zeroes_command_from_the_press_tick_until_release_then_completes() -> None:
     sc = load_scenario(SC / "square_estop.yaml")
-    press = sc.estop[0]
+    press = sc.world.estop[0]
     r = simulate(sc)
     tr = r.trace
     inside = [k for k, t in enumerate(tr.t_s) if press.t_s <= t < press.t_s + press.duration_s]
@@ -70,7 +70,7 @@ def test_estop_zeroes_command_from_the_press_tick_until_release_then_completes()
 
 @pytest.mark.parametrize("name", ["three_obstacles_right", "three_obstacles_left", "complex"])
 def test_obstacle_scenarios_stop_safely_without_a_planner(name: str) -> None:
-    sc = load_scenario(SC / f"{name}.yaml").with_overrides(duration_limit_s=60.0)
+    sc = load_scenario(SC / f"{name}.yaml").with_world(duration_limit_s=60.0)
     r = simulate(sc, planner="straight")
     s = r.summary
     assert s["collisions"] == 0

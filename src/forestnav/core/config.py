@@ -15,7 +15,7 @@ import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from forestnav.core.errors import ScenarioError
+from forestnav.core.errors import ConfigError, ScenarioError
 
 T = TypeVar("T")
 
@@ -104,7 +104,7 @@ def to_point(value: Any, path: str, source: str) -> tuple[float, float]:
     return to_float(value[0], join(path, 0), source), to_float(value[1], join(path, 1), source)
 
 
-def _convert(value: Any, hint: Any, path: str, source: str) -> Any:
+def _convert(value: Any, hint: Any, path: str, source: str, base: Any = None) -> Any:
     origin = typing.get_origin(hint)
     if hint is float:
         return to_float(value, path, source)
@@ -115,7 +115,7 @@ def _convert(value: Any, hint: Any, path: str, source: str) -> Any:
     if hint is str:
         return to_str(value, path, source)
     if dataclasses.is_dataclass(hint) and isinstance(hint, type):
-        return from_mapping(hint, value, path, source)
+        return from_mapping(hint, value, path, source, base=base if isinstance(base, hint) else None)
     if origin in (types.UnionType, typing.Union):
         args = [a for a in typing.get_args(hint) if a is not type(None)]
         if value is None:
@@ -134,8 +134,20 @@ def _convert(value: Any, hint: Any, path: str, source: str) -> Any:
     raise TypeError(f"config type {hint!r} at {path} is not supported")  # a programming error, not input
 
 
-def from_mapping(cls: type[T], data: Any, path: str, source: str) -> T:
-    """Build dataclass `cls` from a mapping; missing keys keep their defaults."""
+def _field_default(f: dataclasses.Field[Any]) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def from_mapping(cls: type[T], data: Any, path: str, source: str, *, base: T | None = None) -> T:
+    """Build dataclass `cls` from a mapping; missing keys keep their defaults, or `base`'s values.
+
+    A nested section keeps the values of its parent's default for the keys it does not give
+    (`mounts: {lidar: {up_m: 1.2}}` keeps the LiDAR's default forward offset).
+    """
     mapping = expect_mapping(data, path, source)
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
@@ -149,15 +161,24 @@ def from_mapping(cls: type[T], data: Any, path: str, source: str) -> T:
                 raise ScenarioError(source, join(path, key), f"give either {key!r} or {name!r}, not both")
             kwargs[name] = math.radians(to_float(value, join(path, key), source))
         else:
-            kwargs[key] = _convert(value, hints[key], join(path, key), source)
+            hint = hints[key]
+            sub_base = None
+            if dataclasses.is_dataclass(hint):
+                sub_base = getattr(base, key) if base is not None else _field_default(fields[key])
+            kwargs[key] = _convert(value, hint, join(path, key), source, sub_base)
     missing = [
         n
         for n, f in fields.items()
-        if n not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if n not in kwargs
+        and base is None
+        and f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
     ]
     if missing:
         raise ScenarioError(source, join(path, missing[0]), "required key is missing")
     try:
+        if base is not None:
+            return dataclasses.replace(base, **kwargs)  # type: ignore[type-var]
         return cls(**kwargs)
-    except ValueError as err:  # __post_init__ range checks
+    except (ValueError, ConfigError) as err:  # __post_init__ range checks
         raise ScenarioError(source, path, str(err)) from None

@@ -88,6 +88,19 @@ class GnssFix:
 
 
 @dataclass(frozen=True, slots=True)
+class GnssHeading:
+    """Heading of a dual-antenna receiver's baseline (primary to secondary antenna).
+
+    ``yaw_rad`` is ENU yaw from true east (the receiver's true heading, clockwise from north,
+    through ``compass_to_enu_yaw``), not yet turned into the UTM grid of the local frame.
+    """
+
+    t_s: float
+    yaw_rad: float
+    sigma_rad: float  # 1-sigma reported by the receiver; nan when it gives none
+
+
+@dataclass(frozen=True, slots=True)
 class Imu:
     """Body-frame gyro (rad/s) and accelerometer (m/s^2, includes gravity: +9.81 on z at rest)."""
 
@@ -153,7 +166,24 @@ class EStop:
     reset: bool = False
 
 
-Measurement = GnssFix | Imu | MagField | ObstacleBoxes | PersonDetections | EStop
+@dataclass(frozen=True, slots=True)
+class LinkHealth:
+    """The actuator's link after the last levels were sent: an input of the next tick, like a sensor's."""
+
+    t_s: float
+    ok: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class Engage:
+    """The runtime's permission to move (RUNNING); without it the navigator holds the machine and its mission."""
+
+    t_s: float
+    engaged: bool
+
+
+Measurement = GnssFix | GnssHeading | Imu | MagField | ObstacleBoxes | PersonDetections | EStop | LinkHealth | Engage
 
 
 @dataclass(frozen=True, slots=True)
@@ -170,6 +200,7 @@ class State:
     last_fix_t_s: float | None = None
     last_heading_t_s: float | None = None
     valid: bool = False  # False until both position and heading have been seen
+    last_gnss_heading_t_s: float | None = None  # newest dual-antenna heading fused (also in last_heading_t_s)
 
 
 @dataclass(frozen=True, slots=True)

@@ -95,11 +95,11 @@ def _mission(scenario: Scenario) -> dict[str, Any]:
         "start": {"x_m": s.x_m, "y_m": s.y_m, "yaw_rad": s.yaw_rad},
         "waypoints": [list(w) for w in scenario.waypoints],
         "segments": [[*a, *b] for a, b in zip(ends, scenario.waypoints, strict=False)],
-        "obstacles": [[list(p) for p in zip(*o.geometry.exterior.xy, strict=True)] for o in scenario.obstacles],
-        "people_paths": [[list(p) for p in person.path] for person in scenario.people],
-        "length_m": scenario.tractor.length_m,
-        "width_m": scenario.tractor.width_m,
-        "person_stop_radius_m": scenario.safety.person_stop_radius_m,
+        "obstacles": [[list(p) for p in zip(*o.geometry.exterior.xy, strict=True)] for o in scenario.world.obstacles],
+        "people_paths": [[list(p) for p in person.path] for person in scenario.world.people],
+        "length_m": scenario.world.tractor.length_m,
+        "width_m": scenario.world.tractor.width_m,
+        "person_stop_radius_m": scenario.profile.safety.person_stop_radius_m,
     }
 
 
@@ -128,7 +128,7 @@ class Dashboard:
         self.token = (token or secrets.token_urlsafe(18)) if needs_token(host) else None
         self.estop = EStopLatch()
         self._mission_json = json.dumps({"type": "hello", "mission": _mission(scenario)})
-        self._world = World(list(scenario.obstacles), list(scenario.people))
+        self._world = World(list(scenario.world.obstacles), list(scenario.world.people))
         self._lock = threading.Lock()
         self._state: dict[str, Any] | None = None
         self._seq = 0
@@ -219,7 +219,7 @@ class Dashboard:
 
             cte = distance_to_segment(tick.segment, true_pose.x_m, true_pose.y_m)
         near = self._nearest_person_m
-        radius = self.scenario.safety.person_stop_radius_m
+        radius = self.scenario.profile.safety.person_stop_radius_m
         wp = self.scenario.waypoints
         goal = tick.goal_index
         state = {

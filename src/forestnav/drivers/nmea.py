@@ -1,4 +1,4 @@
-"""NMEA 0183 receiver driver: GGA (+ RMC, VTG, GST) sentences -> GnssFix, with pynmea2.
+"""NMEA 0183 receiver driver: GGA (+ RMC, VTG, GST) -> GnssFix, HDT and THS -> GnssHeading, with pynmea2.
 
 One GnssFix per GGA (the sentence that carries the fix quality); RMC and VTG of the same
 epoch add speed and course over ground, GST adds the receiver's own position sigma. The
@@ -6,7 +6,17 @@ parser is incremental and never raises on bad input: garbage, truncated lines an
 checksums are skipped and counted by reason, as gpsd's packet layer does.
 
 GGA quality indicator -> FixMode: 4 RTK fixed, 5 RTK float, 2 DGPS (and 9 SBAS, which
-gpsd also reports as DGPS), 1 and 6 (dead reckoning) single, 0 no fix.
+gpsd also reports as DGPS), 1 and 6 (dead reckoning) single, 0 no fix. A GGA that claims a
+fix from zero satellites in use is a coasting position, not a fix (gpsd drops it too).
+
+Dual-antenna heading (NMEA 0183 v4.10): ``$--HDT,heading,T`` (true heading, no validity
+flag) and ``$--THS,heading,mode`` (mode A autonomous, E estimated, M manual, S simulator,
+V not valid; only A gives a heading). pynmea2 does not know THS, so it is read here. Neither
+sentence carries a time: a heading is stamped with the caller's t_s, or with the receiver
+time of the last timed sentence (GGA, RMC, GST). Receivers that send both print the same
+heading twice per epoch; the second of such a pair is one measurement repeated, so it is
+counted (``heading_duplicates``) but not emitted, and an HDT that repeats a THS marked not
+valid is rejected with it.
 """
 
 from __future__ import annotations
@@ -17,11 +27,13 @@ from collections import Counter
 import pynmea2
 
 from forestnav.core.angles import compass_to_enu_yaw
-from forestnav.core.types import FixMode, GnssFix, Measurement
+from forestnav.core.types import FixMode, GnssFix, GnssHeading, Measurement
 
 KNOT_MPS = 1852.0 / 3600.0
 MAX_LINE_BYTES = 1024  # a line longer than this without a newline is garbage, not NMEA (82 by the standard)
 DAY_S = 86400.0
+THS_VALID_MODE = "A"  # autonomous; E, M, S and V are estimates, operator input, simulation or invalid
+THS_MODES = frozenset("AEMSV")
 
 GGA_QUALITY = {
     0: FixMode.NONE,
@@ -49,15 +61,19 @@ def _time_of_day_s(t: object) -> float | None:
 
 
 class NmeaParser:
-    """Incremental NMEA parser: ``feed(bytes) -> list[GnssFix]``.
+    """Incremental NMEA parser: ``feed(bytes) -> list[GnssFix | GnssHeading]``.
 
     Counters: ``accepted`` (sentences used), ``rejected`` (Counter by reason: ``checksum``,
     ``truncated`` (no checksum field), ``garbage`` (no sentence in the line), ``parse``
-    (fields pynmea2 cannot read), ``no_fix`` (GGA with quality 0 or no position)),
-    ``ignored`` (valid sentences of other types, by type).
+    (fields that cannot be read), ``no_fix`` (GGA with quality 0 or no position),
+    ``no_satellites`` (GGA with a fix quality but zero satellites in use), ``no_heading``
+    (HDT/THS with an empty heading), ``heading_invalid`` (THS mode other than A),
+    ``no_time`` (a heading before any receiver time, when no t_s is passed)), ``ignored``
+    (valid sentences of other types, by type), ``headings`` (GnssHeading emitted),
+    ``heading_duplicates`` (the second sentence of an HDT/THS pair, accepted, not emitted).
 
-    Time: ``feed(data, t_s)`` stamps fixes with the caller's receive time; without it, with
-    the receiver's UTC time of day (seconds, continued across midnight).
+    Time: ``feed(data, t_s)`` stamps fixes and headings with the caller's receive time;
+    without it, with the receiver's UTC time of day (seconds, continued across midnight).
     """
 
     def __init__(self, max_course_age_s: float = 1.0) -> None:
@@ -73,6 +89,11 @@ class NmeaParser:
         self._day_offset_s = 0.0
         self._course: tuple[float, float | None, float | None] | None = None  # (tod, speed, course)
         self._gst: tuple[float, float] | None = None  # (tod, sigma)
+        self.headings = 0
+        self.heading_duplicates = 0
+        self._epoch_tod_s: float | None = None  # raw time of day of the last timed sentence: the epoch
+        self._epoch_t_s: float | None = None  # the same, continued across midnight: the heading stamp
+        self._last_heading: tuple[str, float | None, float, bool] | None = None  # (type, epoch, deg, emitted)
 
     @property
     def rejected_total(self) -> int:
@@ -92,12 +113,12 @@ class NmeaParser:
                 break
             line = bytes(self._buf[:nl])
             del self._buf[: nl + 1]
-            fix = self._line(line, t_s)
-            if fix is not None:
-                out.append(fix)
+            meas = self._line(line, t_s)
+            if meas is not None:
+                out.append(meas)
         return out
 
-    def _line(self, raw: bytes, t_s: float | None) -> GnssFix | None:
+    def _line(self, raw: bytes, t_s: float | None) -> Measurement | None:
         raw = raw.strip(b"\r\n\x00 ")
         if not raw or raw.startswith(b"#"):
             return None  # empty lines and log comments are not messages
@@ -114,6 +135,8 @@ class NmeaParser:
         if star < 0 or len(text) - star - 1 != 2:
             self.rejected["truncated"] += 1
             return None
+        if text[3:7] == "THS,":
+            return self._ths(text, star, t_s)
         try:
             msg = pynmea2.parse(text, check=True)
         except pynmea2.ChecksumError:
@@ -134,6 +157,8 @@ class NmeaParser:
             if isinstance(msg, pynmea2.types.talker.GST):
                 self._gst_msg(msg)
                 return None
+            if isinstance(msg, pynmea2.types.talker.HDT):
+                return self._heading("HDT", msg.data[0] if msg.data else "", t_s)
         except (ValueError, TypeError, AttributeError):
             self.rejected["parse"] += 1
             return None
@@ -148,14 +173,30 @@ class NmeaParser:
         self._last_tod_s = t
         return t
 
+    def _note_epoch(self, tod: float | None) -> None:
+        """Remember a timed sentence's time as the current epoch (without moving the fixes' clock)."""
+        if tod is None:
+            return
+        t = tod + self._day_offset_s
+        if self._last_tod_s is not None and t < self._last_tod_s - DAY_S / 2:
+            t += DAY_S
+        self._epoch_tod_s, self._epoch_t_s = tod, t
+
     def _gga(self, msg: pynmea2.GGA, t_s: float | None) -> GnssFix | None:
         quality = int(msg.gps_qual) if msg.gps_qual not in (None, "") else 0
         mode = GGA_QUALITY.get(quality, FixMode.NONE)
+        tod = _time_of_day_s(msg.timestamp)
         if mode == FixMode.NONE or not msg.lat or not msg.lon:
+            self._note_epoch(tod)
             self.rejected["no_fix"] += 1
             return None
-        tod = _time_of_day_s(msg.timestamp)
+        if msg.num_sats not in (None, "") and int(msg.num_sats) == 0:
+            self._note_epoch(tod)
+            self.rejected["no_satellites"] += 1
+            return None
         t_dev = self._continuous_tod(tod) if tod is not None else None
+        if tod is not None and t_dev is not None:
+            self._epoch_tod_s, self._epoch_t_s = tod, t_dev
         lat, lon = float(msg.latitude), float(msg.longitude)
         alt = float(msg.altitude) if msg.altitude not in (None, "") else math.nan
         hdop = float(msg.horizontal_dil) if msg.horizontal_dil not in (None, "") else 1.0
@@ -193,6 +234,7 @@ class NmeaParser:
 
     def _rmc(self, msg: pynmea2.RMC) -> None:
         self.accepted += 1
+        self._note_epoch(_time_of_day_s(msg.timestamp))
         if msg.status != "A":
             return  # a void RMC carries no motion
         self._set_course(_time_of_day_s(msg.timestamp), msg.spd_over_grnd, msg.true_course)
@@ -204,9 +246,73 @@ class NmeaParser:
     def _gst_msg(self, msg: pynmea2.GST) -> None:
         self.accepted += 1
         tod = _time_of_day_s(msg.timestamp)
+        self._note_epoch(tod)
         if tod is None or msg.std_dev_latitude in (None, "") or msg.std_dev_longitude in (None, ""):
             return
         self._gst = (
             tod,
             math.hypot(float(msg.std_dev_latitude), float(msg.std_dev_longitude)) / math.sqrt(2),
         )
+
+    def _ths(self, text: str, star: int, t_s: float | None) -> GnssHeading | None:
+        """``$--THS,heading,mode*hh``, which pynmea2 does not parse."""
+        body = text[1:star]
+        checksum = 0
+        for ch in body.encode("ascii"):
+            checksum ^= ch
+        try:
+            expected = int(text[star + 1 :], 16)
+        except ValueError:
+            self.rejected["checksum"] += 1
+            return None
+        if checksum != expected:
+            self.rejected["checksum"] += 1
+            return None
+        fields = body.split(",")
+        if len(fields) != 3 or fields[2] not in THS_MODES:
+            self.rejected["parse"] += 1
+            return None
+        heading, mode = fields[1], fields[2]
+        if mode != THS_VALID_MODE:
+            deg = _heading_deg(heading)
+            if deg is not None:  # an HDT repeating this heading in the same epoch is not valid either
+                self._last_heading = ("THS", self._epoch_tod_s, deg, False)
+            self.rejected["heading_invalid"] += 1
+            return None
+        return self._heading("THS", heading, t_s)
+
+    def _heading(self, kind: str, heading: str, t_s: float | None) -> GnssHeading | None:
+        """One true heading (degrees clockwise from north, as text) -> GnssHeading, or a counted rejection."""
+        if heading == "":
+            self.rejected["no_heading"] += 1
+            return None
+        deg = _heading_deg(heading)
+        if deg is None:
+            self.rejected["parse"] += 1
+            return None
+        last, epoch = self._last_heading, self._epoch_tod_s
+        if last is not None and last[0] != kind and last[1] == epoch and last[2] == deg:
+            self._last_heading = None  # a pair is consumed: the next sentence starts a new one
+            if last[3]:
+                self.accepted += 1
+                self.heading_duplicates += 1
+            else:
+                self.rejected["heading_invalid"] += 1
+            return None
+        stamp = t_s if t_s is not None else self._epoch_t_s
+        if stamp is None:
+            self.rejected["no_time"] += 1
+            return None
+        self._last_heading = (kind, epoch, deg, True)
+        self.accepted += 1
+        self.headings += 1
+        return GnssHeading(t_s=stamp, yaw_rad=compass_to_enu_yaw(math.radians(deg)), sigma_rad=math.nan)
+
+
+def _heading_deg(text: str) -> float | None:
+    """A heading field in degrees [0, 360], or None when it is not a number in that range."""
+    try:
+        deg = float(text)
+    except ValueError:
+        return None
+    return deg if 0.0 <= deg <= 360.0 else None

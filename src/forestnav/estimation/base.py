@@ -21,6 +21,7 @@ class EstimatorSetup:
     lever_left_m: float
     mag_calibration: MagCalibration | None
     declination_rad: float  # magnetic north east of true north at the site
+    gnss_heading_offset_rad: float = 0.0  # a dual-antenna receiver's baseline yaw in the body frame
 
 
 class Estimator(Protocol):

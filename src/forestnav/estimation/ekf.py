@@ -12,7 +12,9 @@ State s = [x_m, y_m, yaw_rad, v_mps, w_radps, gyro_bias_radps, speed_scale]:
   the speed actually achieved, not the commanded one;
 - w relaxes to w_cmd with tau_w; the gyro measures w + gyro_bias.
 Measurements: gyro z (Imu), antenna position (GnssFix, lever arm inside h(s)), magnetometer
-yaw (MagField, calibrated and tilt-compensated by sensing.heading).
+yaw (MagField, calibrated and tilt-compensated by sensing.heading), dual-antenna heading
+(GnssHeading: the baseline's true yaw turned into the UTM grid by the meridian convergence,
+minus the baseline's yaw in the body frame, is an absolute yaw measurement, H = e_YAW).
 
 Late measurements (t_s before the filter's time, within ``history_s``) are shifted to the
 current time by the motion the filter predicted since then, with the growth of the
@@ -40,9 +42,9 @@ from operator import attrgetter
 import numpy as np
 from numpy.typing import NDArray
 
-from forestnav.core.types import FixMode, GnssFix, Imu, MagField, Measurement, Pose2D, State, Twist
+from forestnav.core.types import FixMode, GnssFix, GnssHeading, Imu, MagField, Measurement, Pose2D, State, Twist
 from forestnav.estimation.base import ESTIMATORS, EstimatorSetup
-from forestnav.geo.frames import LocalFrame, antenna_to_reference
+from forestnav.geo.frames import LocalFrame, antenna_to_reference, reference_to_antenna
 from forestnav.sensing.calibration import MagCalibration
 from forestnav.sensing.heading import HeadingEstimator
 
@@ -67,6 +69,12 @@ class EkfConfig:
     declination_deg: float = 0.0  # magnetic declination at the site (east positive)
     use_gyro: bool = True
     use_mag: bool = True
+    # dual-antenna GNSS heading: the baseline vector's ~5 mm RTK-fixed error across a 1 m baseline is ~0.3 deg;
+    # 0.5 deg leaves room for mount flex and the time-correlated multipath that white noise ignores
+    sigma_gnss_heading_rad: float = math.radians(0.5)  # taken as max(this, reported) with use_reported_sigma
+    gnss_heading_offset_rad: float = 0.0  # yaw of the antenna baseline (primary -> secondary) in the body frame
+    use_gnss_heading: bool = True
+    gnss_heading_fresh_s: float = 2.0  # a dual-antenna heading this recent vetoes re-initialising yaw from the mag
     # process model
     tau_v_s: float = 0.5  # speed response time constant of the drive train
     tau_w_s: float = 0.3  # yaw-rate response time constant
@@ -152,10 +160,12 @@ class EkfEstimator:
         self.has_heading = False
         self.fix_mode = FixMode.NONE
         self.last_fix_t_s: float | None = None
-        self.last_heading_t_s: float | None = None
+        self.last_heading_t_s: float | None = None  # any absolute heading (magnetometer or GNSS)
+        self.last_gnss_heading_t_s: float | None = None
         self._pending_fix: tuple[float, float, float, float, FixMode] | None = None  # (t, x_ant, y_ant, sigma, mode)
         self._pos_rejects: list[float] = []  # times of consecutive rejected fixes
         self._yaw_rejects: list[float] = []
+        self._gnss_yaw_rejects: list[float] = []
         # (t_s, predicted-only antenna x, y and yaw accumulated since reset, P_xx, P_yy, P_yawyaw): all of
         # the past that a late measurement needs
         self._history: deque[tuple[float, float, float, float, float, float, float]] = deque()
@@ -188,6 +198,8 @@ class EkfEstimator:
             FixMode.SINGLE: c.sigma_single_m,
         }
         self._var_mag = c.sigma_mag_yaw_rad**2
+        self._var_gnss_heading = c.sigma_gnss_heading_rad**2
+        self._convergence_rad = self.frame.convergence_rad
 
     def _sigma_for(self, fix: GnssFix) -> float:
         base = self._mode_sigma.get(fix.mode, math.inf)
@@ -233,6 +245,11 @@ class EkfEstimator:
                     self._on_imu_batch(imu_batch)
                     imu_batch = []
                 self._on_mag(m)
+            elif isinstance(m, GnssHeading):
+                if imu_batch:
+                    self._on_imu_batch(imu_batch)
+                    imu_batch = []
+                self._on_gnss_heading(m)
         if imu_batch:
             self._on_imu_batch(imu_batch)
         self._predict_to(now_s)
@@ -251,6 +268,7 @@ class EkfEstimator:
             last_fix_t_s=self.last_fix_t_s,
             last_heading_t_s=self.last_heading_t_s,
             valid=self.has_position and self.has_heading,
+            last_gnss_heading_t_s=self.last_gnss_heading_t_s,
         )
 
     # ------------------------------------------------------------------ prediction
@@ -686,10 +704,75 @@ class EkfEstimator:
         self._yaw_rejects.append(mag.t_s)
         span = self._yaw_rejects[-1] - self._yaw_rejects[0]
         if len(self._yaw_rejects) >= c.reinit_after_rejections and span >= c.reinit_after_s:
+            g = self.last_gnss_heading_t_s
+            if g is not None and mag.t_s - g <= c.gnss_heading_fresh_s:
+                self._yaw_rejects.clear()  # the GNSS heading holds the yaw: the compass is what is disturbed
+                return
             s[YAW] = yaw
             P[_TT] = max(P[_TT], self._var_mag)
             self.reinits += 1
             self._yaw_rejects.clear()
+
+    def _on_gnss_heading(self, h: GnssHeading) -> None:
+        """Dual-antenna heading as an absolute yaw of the body: gated, shifted when late, initialises yaw."""
+        c = self.config
+        if not c.use_gnss_heading:
+            return
+        if not math.isfinite(h.yaw_rad):
+            self.rejected["gnss_heading_invalid"] += 1
+            return
+        # true yaw -> UTM grid yaw of the baseline -> yaw of the body
+        yaw = (h.yaw_rad + self._convergence_rad - c.gnss_heading_offset_rad + _PI) % _TWO_PI - _PI
+        r = self._var_gnss_heading
+        if c.use_reported_sigma and math.isfinite(h.sigma_rad):
+            r = max(c.sigma_gnss_heading_rad, h.sigma_rad) ** 2
+        if not self.has_heading:
+            self._advance(h.t_s)
+            s, P = self._s, self._P
+            s[YAW] = yaw
+            _zero_row_col(P, YAW)
+            P[_TT] = r
+            self.has_heading = True
+            self.last_heading_t_s = self.last_gnss_heading_t_s = h.t_s
+            self.accepted["gnss_heading_init"] += 1
+            if self._pending_fix is not None:
+                self._init_position()
+            return
+        z = yaw
+        if not self._advance(h.t_s):
+            snap = self._snapshot_at(h.t_s)
+            if snap is None:
+                self.rejected["gnss_heading_too_late"] += 1
+                return
+            # shifted by the yaw change predicted since then; R grows by the yaw variance's growth
+            z = (yaw + self._odo_yaw - snap[2] + _PI) % _TWO_PI - _PI
+            r += max(0.0, self._P[_TT] - snap[5])
+            self.accepted["gnss_heading_late"] += 1
+        nu = (z - self._s[YAW] + _PI) % _TWO_PI - _PI
+        ok, _ = self._correct_scalar(nu, False, r, c.gate_chi2_heading)
+        if ok:
+            self._gnss_yaw_rejects.clear()
+            self.accepted["gnss_heading"] += 1
+            self.last_gnss_heading_t_s = _latest(self.last_gnss_heading_t_s, h.t_s)
+            self.last_heading_t_s = _latest(self.last_heading_t_s, h.t_s)
+            return
+        self.rejected["gnss_heading_gate"] += 1
+        self._gnss_yaw_rejects.append(h.t_s)
+        span = self._gnss_yaw_rejects[-1] - self._gnss_yaw_rejects[0]
+        if len(self._gnss_yaw_rejects) >= c.reinit_after_rejections and span >= c.reinit_after_s:
+            # the receiver keeps disagreeing: the filter's yaw (e.g. from a disturbed compass) is what is wrong;
+            # the reference point turns about the antenna, which is where the fixes put it
+            s, lf, ll = self._s, self.lever_fwd_m, self.lever_left_m
+            xa, ya = reference_to_antenna(s[X], s[Y], s[YAW], lf, ll)
+            s[X], s[Y] = antenna_to_reference(xa, ya, yaw, lf, ll)
+            s[YAW] = yaw
+            self._P[_TT] = max(self._P[_TT], r)
+            self.reinits += 1
+            self._gnss_yaw_rejects.clear()
+
+
+def _latest(prev_s: float | None, t_s: float) -> float:
+    return t_s if prev_s is None else max(prev_s, t_s)
 
 
 def _by_first(h: tuple[float, ...]) -> float:

@@ -1,5 +1,7 @@
 """The foundation's estimator: GNSS position with the lever arm removed, dead-reckoned
-between fixes, and a gyro + compass complementary heading with gyro-bias integral.
+between fixes, and a gyro + compass complementary heading with gyro-bias integral. A
+dual-antenna GNSS heading, while fresh, takes the compass's place in that loop with a
+stronger pull (it is accurate to a fraction of a degree, the compass to several).
 
 Kept as the simple, explainable baseline; the EKF of the sensing issue is the default
 once it is registered.
@@ -12,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from forestnav.core.angles import angle_diff, wrap_pi
-from forestnav.core.types import FixMode, GnssFix, Imu, MagField, Measurement, Pose2D, State, Twist
+from forestnav.core.types import FixMode, GnssFix, GnssHeading, Imu, MagField, Measurement, Pose2D, State, Twist
 from forestnav.estimation.base import ESTIMATORS, EstimatorSetup
 from forestnav.geo.frames import LocalFrame, antenna_to_reference, magnetic_north_yaw_rad
 from forestnav.sensing.calibration import MagCalibration
@@ -24,6 +26,9 @@ class SimpleEstimatorConfig:
     bias_gain_per_s2: float = 0.02  # integral gain that learns the gyro bias from the compass
     speed_smoothing: float = 0.6  # weight of the previous speed estimate per fix (0 = raw)
     mag_norm_gate: float = 0.08  # reject a compass sample whose |b| is off the expected field by this fraction
+    gnss_heading_gain_per_s: float = 5.0  # pull of a dual-antenna heading (0.2 s: it is ~0.5 deg, not ~5 deg, noisy)
+    gnss_heading_fresh_s: float = 1.0  # the compass is not used while a GNSS heading is at most this old
+    gnss_heading_offset_rad: float = 0.0  # yaw of the antenna baseline (primary -> secondary) in the body frame
 
 
 class SimpleEstimator:
@@ -56,6 +61,7 @@ class SimpleEstimator:
         self._fix_t: float | None = None
         self._fix_mode = FixMode.NONE
         self._heading_t: float | None = None
+        self._gnss_heading_t: float | None = None
         self.rejected_mag = 0
 
     def _mag_yaw(self, m: MagField) -> float | None:
@@ -82,6 +88,9 @@ class SimpleEstimator:
                 self._t_imu = m.t_s
                 self.w_radps = gz
             elif isinstance(m, MagField):
+                g = self._gnss_heading_t
+                if g is not None and m.t_s - g <= cfg.gnss_heading_fresh_s:
+                    continue  # the GNSS heading leads while fresh; the compass would only pull it off
                 yaw_m = self._mag_yaw(m)
                 if yaw_m is None:
                     continue
@@ -93,6 +102,8 @@ class SimpleEstimator:
                     self.yaw_rad = wrap_pi(self.yaw_rad + cfg.heading_gain_per_s * dt * err)
                     self.bias_radps -= cfg.bias_gain_per_s2 * dt * err
                 self._heading_t = m.t_s
+            elif isinstance(m, GnssHeading):
+                self._on_gnss_heading(m)
             elif isinstance(m, GnssFix) and m.mode != FixMode.NONE and self.yaw_rad is not None:
                 ax, ay = self.frame.to_local(m.lat_deg, m.lon_deg)
                 x, y = antenna_to_reference(ax, ay, self.yaw_rad, *self.lever)
@@ -105,7 +116,13 @@ class SimpleEstimator:
                 self._fix_xy, self._fix_t, self._fix_mode = (x, y), m.t_s, m.mode
         if self.yaw_rad is None or self._fix_xy is None or self._fix_t is None:
             return State(
-                now_s, Pose2D(0.0, 0.0, self.yaw_rad or 0.0), 0.0, 0.0, valid=False, last_heading_t_s=self._heading_t
+                now_s,
+                Pose2D(0.0, 0.0, self.yaw_rad or 0.0),
+                0.0,
+                0.0,
+                valid=False,
+                last_heading_t_s=self._heading_t,
+                last_gnss_heading_t_s=self._gnss_heading_t,
             )
         ahead = self.v_mps * max(0.0, now_s - self._fix_t)  # dead-reckon from the last fix to now
         pose = Pose2D(
@@ -122,7 +139,25 @@ class SimpleEstimator:
             last_fix_t_s=self._fix_t,
             last_heading_t_s=self._heading_t,
             valid=True,
+            last_gnss_heading_t_s=self._gnss_heading_t,
         )
+
+    def _on_gnss_heading(self, m: GnssHeading) -> None:
+        """The baseline's true yaw, into the grid frame and the body, pulls the yaw and trains the gyro bias."""
+        if not math.isfinite(m.yaw_rad):
+            return
+        cfg = self.cfg
+        yaw_g = wrap_pi(m.yaw_rad + self.frame.convergence_rad - cfg.gnss_heading_offset_rad)
+        if self.yaw_rad is None:
+            self.yaw_rad = yaw_g
+        else:
+            last = self._heading_t
+            dt = 1.0 / 20.0 if last is None else max(0.0, m.t_s - last)
+            err = angle_diff(yaw_g, self.yaw_rad)
+            self.yaw_rad = wrap_pi(self.yaw_rad + min(1.0, cfg.gnss_heading_gain_per_s * dt) * err)
+            self.bias_radps -= cfg.bias_gain_per_s2 * dt * err
+        self._heading_t = m.t_s if self._heading_t is None else max(self._heading_t, m.t_s)
+        self._gnss_heading_t = m.t_s if self._gnss_heading_t is None else max(self._gnss_heading_t, m.t_s)
 
 
 @ESTIMATORS.register("gnss_compass")

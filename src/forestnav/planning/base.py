@@ -9,11 +9,15 @@ map-based planners then return the straight line). After each `plan` a planner's
 obstacle, a start moved out of a safety zone); it is "" otherwise.
 
 The map-based planners are registered through small factories that import their module on
-first use, so selecting `straight` never loads numba.
+first use, so selecting `straight` never loads numba; each factory's `config_type` is the
+dataclass of the parameters a profile gives under `planners: {NAME: {...}}`.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 from forestnav.core.registry import Registry
@@ -47,32 +51,87 @@ class StraightPlanner:
         return [(segment.x0_m, segment.y0_m), (segment.x1_m, segment.y1_m)]
 
 
-@PLANNERS.register("astar")
-def _astar(**kwargs: Any) -> Planner:
-    from forestnav.planning.astar import AStarPlanner
+@dataclass(frozen=True)
+class AStarConfig:
+    """`astar` parameters: the heuristic's weights (thesis §5.2.2.1) and the path smoothing."""
 
-    return AStarPlanner(**kwargs)
+    weights: tuple[float, float, float] = (0.5, 8.0, 0.5)  # We (goal), Wo (1/obstacle distance), Wl (line)
+    smoothing_tolerance_cells: float = 2.0  # round_edges keeps the path within this of the grid path
+
+    def __post_init__(self) -> None:
+        if not all(math.isfinite(w) and w >= 0.0 for w in self.weights):
+            raise ValueError(f"weights must be finite and >= 0, got {list(self.weights)}")
+        if not self.smoothing_tolerance_cells >= 0.0:
+            raise ValueError("smoothing_tolerance_cells must be >= 0")
 
 
-@PLANNERS.register("dstar_lite")
-def _dstar_lite(**kwargs: Any) -> Planner:
+@dataclass(frozen=True)
+class DStarLiteConfig:
+    """`dstar_lite` parameters."""
+
+    smoothing_tolerance_cells: float = 2.0  # round_edges keeps the path within this of the grid path
+
+    def __post_init__(self) -> None:
+        if not self.smoothing_tolerance_cells >= 0.0:
+            raise ValueError("smoothing_tolerance_cells must be >= 0")
+
+
+class _PlannerFactory:
+    """A registry factory that imports its planner's module on first use and declares its config type
+    (looked up lazily too: bug's and vector_field's live in their own, heavier, modules)."""
+
+    def __init__(self, build: Callable[[Any], Planner], config_type: Callable[[], type]) -> None:
+        self._build = build
+        self._config_type = config_type
+
+    @property
+    def config_type(self) -> type:
+        return self._config_type()
+
+    def __call__(self, config: Any = None) -> Planner:
+        return self._build(config if config is not None else self.config_type())
+
+
+def _astar(cfg: AStarConfig) -> Planner:
+    from forestnav.planning.astar import AStarPlanner, HeuristicWeights
+
+    return AStarPlanner(HeuristicWeights(*cfg.weights), cfg.smoothing_tolerance_cells)
+
+
+def _dstar_lite(cfg: DStarLiteConfig) -> Planner:
     from forestnav.planning.dstar_lite import DStarLitePlanner
 
-    return DStarLitePlanner(**kwargs)
+    return DStarLitePlanner(cfg.smoothing_tolerance_cells)
 
 
-@PLANNERS.register("bug")
-def _bug(**kwargs: Any) -> Planner:
+def _bug(cfg: Any) -> Planner:
     from forestnav.planning.bug import BugPlanner
 
-    return BugPlanner(**kwargs)
+    return BugPlanner(cfg)
 
 
-@PLANNERS.register("vector_field")
-def _vector_field(**kwargs: Any) -> Planner:
+def _vector_field(cfg: Any) -> Planner:
     from forestnav.planning.vector_field_planner import VectorFieldPlanner
 
-    return VectorFieldPlanner(**kwargs)
+    return VectorFieldPlanner(cfg)
+
+
+def _bug_config() -> type:
+    from forestnav.planning.bug import BugConfig
+
+    return BugConfig
+
+
+def _vector_field_config() -> type:
+    from forestnav.planning.vector_field_planner import VectorFieldConfig
+
+    return VectorFieldConfig
+
+
+PLANNERS.register("astar")(_PlannerFactory(_astar, lambda: AStarConfig))
+PLANNERS.register("dstar_lite")(_PlannerFactory(_dstar_lite, lambda: DStarLiteConfig))
+PLANNERS.register("bug")(_PlannerFactory(_bug, _bug_config))
+PLANNERS.register("vector_field")(_PlannerFactory(_vector_field, _vector_field_config))
 
 
 def warm_up() -> None:

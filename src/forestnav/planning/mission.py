@@ -54,9 +54,12 @@ def arrived(seg: Segment, x_m: float, y_m: float, cfg: MissionConfig) -> bool:
 
 
 class MissionExecutor:
+    """The waypoints and, per goal, the phase. With `start_xy` None the first line starts where the
+    machine is at the first valid state (a mission started on the machine, or replaced mid-run)."""
+
     def __init__(
         self,
-        start_xy: tuple[float, float],
+        start_xy: tuple[float, float] | None,
         waypoints: list[tuple[float, float]],
         cfg: MissionConfig,
         motion: MotionConfig,
@@ -65,18 +68,29 @@ class MissionExecutor:
             raise ValueError("a mission needs at least one waypoint")
         self.cfg = cfg
         self.motion = motion
-        self.points = [start_xy, *waypoints]
-        # built once: the navigator and the metrics read the current segment several times a tick
-        self._segments = [Segment(x0, y0, x1, y1) for (x0, y0), (x1, y1) in pairwise(self.points)]
+        self.waypoints = list(waypoints)
+        self.points: list[tuple[float, float]] = []
+        self._segments: list[Segment] = []
+        if start_xy is not None:
+            self._set_start(start_xy)
         self.goal_index = 0
         self.phase = Phase.ALIGN
         self.align_elapsed_s = 0.0
         self.events: list[MissionEvent] = []
         self._started = False
 
+    def _set_start(self, start_xy: tuple[float, float]) -> None:
+        self.points = [start_xy, *self.waypoints]
+        # built once: the navigator and the metrics read the current segment several times a tick
+        self._segments = [Segment(x0, y0, x1, y1) for (x0, y0), (x1, y1) in pairwise(self.points)]
+
+    @property
+    def start_xy(self) -> tuple[float, float] | None:
+        return self.points[0] if self.points else None
+
     @property
     def goals_total(self) -> int:
-        return len(self.points) - 1
+        return len(self.waypoints)
 
     @property
     def goals_reached(self) -> int:
@@ -85,6 +99,9 @@ class MissionExecutor:
     @property
     def segment(self) -> Segment:
         segs = self._segments
+        if not segs:  # not started: the first goal, as a point
+            x, y = self.waypoints[0]
+            return Segment(x, y, x, y)
         return segs[min(self.goal_index, len(segs) - 1)]
 
     def target_yaw(self, state: State) -> float:
@@ -97,6 +114,8 @@ class MissionExecutor:
             return self.phase
         if not self._started:
             self._started = True
+            if not self.points:
+                self._set_start((state.pose.x_m, state.pose.y_m))
             self._enter_goal(now_s, state)
         if self.phase is Phase.TRACK and self._reached(state):
             self.events.append(MissionEvent("reached", self.goal_index, now_s))

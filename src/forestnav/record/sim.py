@@ -28,7 +28,7 @@ PEOPLE_PERIOD_S = 0.1  # true people positions at the people sensor's usual rate
 
 def compass_heading(scenario: Scenario) -> Callable[[MagField], float]:
     """Heading from one magnetometer sample alone (level, calibrated): the raw heading the filter smooths."""
-    s = scenario.sensors
+    s = scenario.world.sensors
     north = magnetic_north_yaw_rad(s.mag.declination_rad, scenario.frame.convergence_rad)
     import numpy as np
 
@@ -64,7 +64,7 @@ class SimRecording:
             compass=compass_heading(scenario),
             background=background,
         )
-        self._world = World(list(scenario.obstacles), list(scenario.people))
+        self._world = World(list(scenario.world.obstacles), list(scenario.world.people))
         self._grid_source = grid_source
         self._last_people_t = -math.inf
         self._last_true: Pose2D | None = None
@@ -72,13 +72,13 @@ class SimRecording:
         self._last_t = 0.0
         self.recorder.mission(
             scenario=scenario.name,
-            datum=scenario.datum,
+            datum=scenario.mission.datum,
             start=scenario.start,
             waypoints=scenario.waypoints,
-            obstacles=[Obstacle2D(tuple(zip(*o.geometry.exterior.xy, strict=True))) for o in scenario.obstacles],
-            people_paths=[p.path for p in scenario.people],
-            person_stop_radius_m=scenario.safety.person_stop_radius_m,
-            lidar_fwd_m=scenario.sensors.lidar.mount_fwd_m,
+            obstacles=[Obstacle2D(tuple(zip(*o.geometry.exterior.xy, strict=True))) for o in scenario.world.obstacles],
+            people_paths=[p.path for p in scenario.world.people],
+            person_stop_radius_m=scenario.profile.safety.person_stop_radius_m,
+            lidar_fwd_m=scenario.world.sensors.lidar.mount_fwd_m,
         )
 
     def on_measurements(self, t_s: float, measurements: Sequence[Measurement]) -> None:

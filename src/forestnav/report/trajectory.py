@@ -25,7 +25,7 @@ def plot_trajectory(result: RunResult, path: Path, title: str | None = None) -> 
             lw=1.2,
             label="reference" if i == 0 else None,
         )
-    for i, ob in enumerate(sc.obstacles):
+    for i, ob in enumerate(sc.world.obstacles):
         xs, ys = ob.geometry.exterior.xy
         ax.add_patch(
             MplPolygon(
@@ -37,7 +37,7 @@ def plot_trajectory(result: RunResult, path: Path, title: str | None = None) -> 
                 label="obstacle" if i == 0 else None,
             )
         )
-    for i, person in enumerate(sc.people):
+    for i, person in enumerate(sc.world.people):
         px, py = zip(*person.path, strict=True)
         ax.plot(px, py, ":", color="tab:red", lw=1.5, label="person path" if i == 0 else None)
     tr = result.trace

@@ -33,9 +33,11 @@ class StopReason(enum.Enum):
     STALE_GNSS = "stale_gnss"
     STALE_HEADING = "stale_heading"
     STALE_OBSTACLES = "stale_obstacles"
+    STALE_PEOPLE = "stale_people"
     POOR_FIX = "poor_fix"
     NO_STATE = "no_state"
     NO_PATH = "no_path"
+    PAUSED = "paused"  # the runtime is not RUNNING (waiting, ready, paused): the machine is held
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,7 @@ class SafetyConfig:
     gnss_timeout_s: float = 1.0  # no GNSS fix for longer -> stop
     heading_timeout_s: float = 0.5  # no absolute heading for longer -> stop
     obstacles_timeout_s: float = 1.0  # no LiDAR detections message for longer -> stop
+    people_timeout_s: float = 1.0  # no person-detector message (even an empty one) for longer -> stop
     degraded_speed_mps: float = 0.4  # speed cap while RTK fixed is lost
     float_stop_after_s: float | None = None  # stop when RTK float lasts longer than this (None: never)
     single_stop_after_s: float = 5.0  # stop when only a single-point/DGPS fix lasts longer than this
@@ -94,6 +97,7 @@ class SafetyInputs:
     half_width_m: float
     geofence: tuple[tuple[float, float], ...] | None = None  # work-area polygon, local frame
     link_ok: bool = True  # the serial link to the microcontroller is alive
+    last_people_t_s: float | None = None  # the person detector's last message; None: never heard
 
 
 @dataclass(frozen=True)
@@ -224,6 +228,8 @@ def decide(
         return _stop(StopReason.STALE_HEADING), mem
     if inputs.last_obstacles_t_s is None or now_s - inputs.last_obstacles_t_s > cfg.obstacles_timeout_s:
         return _stop(StopReason.STALE_OBSTACLES), mem
+    if inputs.last_people_t_s is None or now_s - inputs.last_people_t_s > cfg.people_timeout_s:
+        return _stop(StopReason.STALE_PEOPLE), mem  # a dead camera must not leave the machine blind to people
     if degraded_since is not None:
         limit = cfg.float_stop_after_s if state.fix_mode == FixMode.RTK_FLOAT else cfg.single_stop_after_s
         if limit is not None and now_s - degraded_since > limit:

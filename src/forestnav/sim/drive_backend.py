@@ -19,9 +19,9 @@ class SimDriveBackend:
     def __init__(self, scenario: Scenario, seed: int) -> None:
         gnss_rng, imu_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
         self.scenario = scenario
-        self.tractor = TractorModel(scenario.tractor, Pose2D(0.0, 0.0, 0.0))
-        self.gnss = GnssModel(scenario.sensors, scenario.frame, gnss_rng)
-        self.imu = ImuModel(scenario.sensors.imu, imu_rng)
+        self.tractor = TractorModel(scenario.world.tractor, Pose2D(0.0, 0.0, 0.0))
+        self.gnss = GnssModel(scenario.world.sensors, scenario.frame, gnss_rng)
+        self.imu = ImuModel(scenario.world.sensors.imu, imu_rng)
         self.t_s = 0.0
         self.gyro_bias_radps = 0.0
         self._calibrated_bias = False
@@ -33,7 +33,7 @@ class SimDriveBackend:
         xs: list[float] = []
         ys: list[float] = []
         gyro: list[float] = []
-        s = self.scenario.sensors
+        s = self.scenario.world.sensors
         yaw_est = self.tractor.yaw_rad
         for k in range(steps):
             self.tractor.step(DT_S)

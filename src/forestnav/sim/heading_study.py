@@ -25,7 +25,7 @@ from forestnav.sim.scenario import Scenario
 def heading_study(scenario: Scenario, seed: int = 1) -> dict[str, Any]:
     frame = scenario.frame
     cal = installed_mag_calibration(scenario)
-    d = scenario.sensors.mag.declination_rad
+    d = scenario.world.sensors.mag.declination_rad
     g = frame.convergence_rad
     identity = dataclasses.replace(cal, hard_iron_ut=(0.0, 0.0, 0.0),
                                    soft_iron=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)))
@@ -59,6 +59,6 @@ def heading_study(scenario: Scenario, seed: int = 1) -> dict[str, Any]:
         out[f"{name}_rmse_deg"] = math.degrees(float(np.sqrt(np.mean(np.square(errs)))))
         out["samples"] = max(out["samples"], len(errs))
     fused = [angle_diff(e, y) for e, y in zip(tr.est_yaw_rad, tr.yaw_rad, strict=True)]
-    out[f"{scenario.estimator}_fused_rmse_deg"] = math.degrees(float(np.sqrt(np.mean(np.square(fused[20:])))))
+    out[f"{scenario.profile.estimator}_fused_rmse_deg"] = math.degrees(float(np.sqrt(np.mean(np.square(fused[20:])))))
     out["completed"] = result.summary["completed"]
     return out

@@ -1,13 +1,14 @@
-"""Runs a scenario in the simulator: world, tractor, sensors, the navigator tick, metrics.
+"""Runs a scenario in the simulator: the control loop over the simulated plant, scored against the truth.
 
-Timing: the control tick runs at the scenario's control rate (20 Hz by default); the
-physics, and the IMU, at 100 Hz; the magnetometer at its rate; GNSS, LiDAR and people
-detections at theirs. Sensor samples taken between two ticks reach the navigator at the
-second tick, stamped with their own times.
+Timing: the control tick runs at the profile's control rate (20 Hz by default); the physics,
+and the IMU, at 100 Hz; the magnetometer at its rate; GNSS, LiDAR and people detections at
+theirs. Sensor samples taken between two ticks reach the navigator at the second tick,
+stamped with their own times.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -16,25 +17,20 @@ from typing import Any
 
 import numpy as np
 
-from forestnav.actuation.levels import DriveCalibration
-from forestnav.control.base import CONTROLLERS, Controller
+from forestnav.assembly import assemble
+from forestnav.config.profile import MachineProfile
 from forestnav.core.types import EStop, Measurement, Pose2D, Segment, TrackLevels
-from forestnav.estimation.base import ESTIMATORS, Estimator, EstimatorSetup
+from forestnav.loop import ControlLoop
 from forestnav.metrics import MetricsRecorder, finite_or_none
-from forestnav.navigator import Geometry, Navigator, Tick
-from forestnav.planning.base import PLANNERS, Planner
+from forestnav.navigator import Navigator, Tick
 from forestnav.plugins import load_plugins
-from forestnav.safety.supervisor import Action, footprint_corners, point_in_polygon
+from forestnav.safety.supervisor import Action
 from forestnav.sensing.calibration import MagCalibration
-from forestnav.sim.scenario import Scenario
-from forestnav.sim.sensors import GnssModel, ImuModel, LidarModel, MagModel, PeopleSensorModel
-from forestnav.sim.tractor import TractorModel
-from forestnav.sim.world import World
+from forestnav.sim.plant import SimulatedPlant
+from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
 
-PHYSICS_RATE_HZ = 100.0
 MOVING_MPS = 0.05  # the safety invariants count a machine faster than this as moving
 NO_LEVELS = TrackLevels(0, 0)
-CLEARANCE_HORIZON_M = 50.0  # clearance is reported up to this far; farther obstacles do not matter
 
 
 @dataclass
@@ -68,78 +64,78 @@ class RunResult:
     trace: Trace
     scenario: Scenario
     segments: list[Segment]
-
-
-def build_controller(scenario: Scenario, name: str) -> Controller:
-    cfg = scenario.controllers.get(name)
-    return CONTROLLERS.create(name, scenario.motion, cfg)
-
-
-def build_planner(scenario: Scenario, name: str) -> Planner:
-    cfg = scenario.planners.get(name)
-    factory = PLANNERS.factory(name)
-    return factory(cfg) if getattr(factory, "config_type", None) is not None else factory()
+    profile: MachineProfile | None = None  # the profile the navigator was assembled from (plugins, calibration)
 
 
 def installed_mag_calibration(scenario: Scenario) -> MagCalibration:
     """The box is taken as calibrated: the installed correction undoes the simulated distortion."""
-    m = scenario.sensors.mag
+    m = scenario.world.sensors.mag
     inv = np.linalg.inv(np.array(m.soft_iron, dtype=float))
     r0, r1, r2 = ((float(row[0]), float(row[1]), float(row[2])) for row in inv)
     return MagCalibration(m.hard_iron_ut, (r0, r1, r2), m.field_ut, method="simulated")
 
 
-def build_estimator(scenario: Scenario, name: str) -> Estimator:
-    s = scenario.sensors
-    setup = EstimatorSetup(
-        frame=scenario.frame,
-        lever_fwd_m=s.antenna_fwd_m,
-        lever_left_m=s.antenna_left_m,
-        mag_calibration=installed_mag_calibration(scenario),
-        declination_rad=s.mag.declination_rad,
-    )
-    return ESTIMATORS.create(name, setup)
+def run_profile(scenario: Scenario, controller: str | None = None, planner: str | None = None) -> MachineProfile:
+    """The profile a run assembles its navigator from: the scenario's, with the run's plugin choices and the
+    compass calibration installed on the simulated box."""
+    profile = scenario.profile.with_plugins(controller, planner)
+    if profile.magnetometer is None:
+        profile = dataclasses.replace(profile, magnetometer=installed_mag_calibration(scenario))
+    return profile
 
 
-MAP_FREE_PLANNERS = ("straight",)
+def build_navigator(scenario: Scenario, controller: str | None = None, planner: str | None = None) -> Navigator:
+    s = scenario.world.start
+    return assemble(run_profile(scenario, controller, planner), scenario.mission, start_xy=(s.x_m, s.y_m))
 
 
-def build_world_map(scenario: Scenario, planner: str) -> Any:
-    """The occupancy grid a map-based planner plans on (None for the straight planner)."""
-    if planner in MAP_FREE_PLANNERS:
-        return None
-    from forestnav.mapping.grid import GridConfig, OccupancyGrid
-    from forestnav.planning.base import warm_up
+class _ScheduledEStop:
+    """The scenario's e-stop presses and resets, as an e-stop input of the loop."""
 
-    warm_up()  # compile or load the planners' kernels now, never inside a control tick
-    cfg = GridConfig(half_width_m=0.5 * scenario.tractor.width_m)
-    return OccupancyGrid(cfg, center_xy_m=(scenario.start.x_m, scenario.start.y_m))
+    def __init__(self, scenario: Scenario) -> None:
+        self.world = scenario.world
+
+    def __call__(self, t_s: float) -> tuple[bool, bool]:
+        return self.world.estop_pressed_at(t_s), self.world.estop_reset_at(t_s)
 
 
-def build_navigator(scenario: Scenario, controller: str, planner: str) -> Navigator:
-    t = scenario.tractor
-    drive = scenario.drive
-    if drive == DriveCalibration():  # the inverse kinematics use the machine's real gauge unless told
-        drive = DriveCalibration(track_gauge_m=t.track_gauge_m)
-    return Navigator(
-        start_xy=(scenario.start.x_m, scenario.start.y_m),
-        waypoints=list(scenario.waypoints),
-        estimator=build_estimator(scenario, scenario.estimator),
-        controller=build_controller(scenario, controller),
-        planner=build_planner(scenario, planner),
-        mission=scenario.mission,
-        motion=scenario.motion,
-        safety=scenario.safety,
-        drive=drive,
-        geometry=Geometry(t.length_m, t.width_m, scenario.sensors.lidar.mount_fwd_m),
-        control_rate_hz=scenario.control_rate_hz,
-        geofence=scenario.geofence,
-        world_map=build_world_map(scenario, planner),
-    )
+class _TruthScorer:
+    """The loop's sink that scores each tick against the truth: metrics, invariants and the trace."""
 
+    def __init__(self, plant: SimulatedPlant, scenario: Scenario, on_tick: Any, on_measurements: Any) -> None:
+        self.plant = plant
+        self.metrics = MetricsRecorder()
+        self.trace = Trace()
+        self.stop_radius_m = scenario.profile.safety.person_stop_radius_m
+        self.fenced = scenario.mission.geofence is not None
+        self._on_tick = on_tick
+        self._on_measurements = on_measurements
+        self._pressed = False
 
-def _every(rate_hz: float) -> int:
-    return max(1, round(PHYSICS_RATE_HZ / rate_hz))
+    def on_measurements(self, t_s: float, measurements: Sequence[Measurement]) -> None:
+        last = measurements[-1]
+        self._pressed = last.pressed if isinstance(last, EStop) else False  # the loop's merged e-stop
+        if self._on_measurements is not None:
+            self._on_measurements(t_s, measurements)
+
+    def on_tick(self, tick: Tick) -> None:
+        plant = self.plant
+        pose = plant.pose
+        clearance = plant.clearance_m(pose)
+        person_d = plant.person_distance_m(pose, tick.t_s)
+        v = plant.tractor.v_mps
+        unsafe = (
+            clearance <= 0.0
+            or (person_d <= self.stop_radius_m and abs(v) > MOVING_MPS)
+            or (self._pressed and not (tick.cmd.is_zero and tick.levels == NO_LEVELS))
+            or (self.fenced and plant.outside_fence(pose))
+        )
+        held = tick.action is Action.SLOW and tick.cmd.v_mps == 0.0 and tick.wanted.v_mps != 0.0
+        self.metrics.on_tick(pose, tick.phase, tick.action, tick.reason, tick.segment, clearance, person_d, unsafe,
+                             held)
+        _trace(self.trace, tick, pose, v)
+        if self._on_tick is not None:
+            self._on_tick(tick, pose)
 
 
 def simulate(
@@ -151,92 +147,67 @@ def simulate(
     on_tick: Any = None,
     on_measurements: Callable[[float, Sequence[Measurement]], None] | None = None,
     estop_source: Callable[[float], tuple[bool, bool]] | None = None,
+    on_loop: Callable[[ControlLoop], None] | None = None,
 ) -> RunResult:
     """Run the scenario to completion or to its duration limit. Deterministic for a given seed.
 
     `on_measurements(t_s, measurements)` sees what is delivered to the tick at `t_s`, just
     before the navigator does (recorders). `estop_source(t_s) -> (pressed, reset)` is an external
     emergency stop (an operator's button and its reset), OR-ed with the scenario's schedule.
+    `on_loop(loop)` is called once before the first tick (to send it commands from elsewhere).
 
     If the run fails or is interrupted part-way, the summary so far is attached to the
     exception as `partial_result` so that callers can still write it.
     """
     load_plugins()
     wall0 = time.perf_counter()
-    controller = controller or scenario.controller
-    planner = planner or scenario.planner
-    seed = scenario.seed if seed is None else seed
+    profile = run_profile(scenario, controller, planner)
+    seed = scenario.world.seed if seed is None else seed
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
-    frame = scenario.frame
-    s = scenario.sensors
-    world = World(list(scenario.obstacles), list(scenario.people))
-    tractor = TractorModel(scenario.tractor, scenario.start)
-    gnss = GnssModel(s, frame, streams[0])
-    imu = ImuModel(s.imu, streams[1])
-    mag = MagModel(s.mag, frame.convergence_rad, streams[2])
-    lidar = LidarModel(s.lidar, world, streams[3])
-    people_sensor = PeopleSensorModel(s.people, streams[4])
-    nav = build_navigator(scenario, controller, planner)
+    plant = SimulatedPlant(scenario, streams)
+    start = scenario.world.start
+    nav = assemble(profile, scenario.mission, start_xy=(start.x_m, start.y_m))
+    scorer = _TruthScorer(plant, scenario, on_tick, on_measurements)
+    estops: list[Callable[[float], tuple[bool, bool]]] = [_ScheduledEStop(scenario)]
+    if estop_source is not None:
+        estops.append(estop_source)
+    loop = ControlLoop(nav, sources=[plant], actuator=plant, sinks=[scorer], estops=estops)
+    if on_loop is not None:
+        on_loop(loop)
 
     dt_phys = 1.0 / PHYSICS_RATE_HZ
-    per_tick = _every(scenario.control_rate_hz)
-    every_gnss, every_mag = _every(s.gnss_rate_hz), _every(s.mag.rate_hz)
-    every_lidar, every_people, every_imu = _every(s.lidar.rate_hz), _every(s.people.rate_hz), _every(s.imu.rate_hz)
-    max_steps = math.ceil(scenario.duration_limit_s * PHYSICS_RATE_HZ)
-    t_cfg = scenario.tractor
-    stop_radius = scenario.safety.person_stop_radius_m
-    link_faults = scenario.faults.link_loss
-    link = None
-    if scenario.serial_link:  # imported here: the wire, protocol and emulator cost ~25 ms of start-up
-        from forestnav.sim.link import SimulatedLink
-
-        link = SimulatedLink(0.0, lambda t_s: any(f.active(t_s) for f in link_faults))
-    mag_faults = scenario.faults.mag_disturbance
-    terrain = scenario.terrain
-    flat = terrain.flat
-    roll, pitch = terrain.attitude(scenario.start.x_m, scenario.start.y_m, scenario.start.yaw_rad)
-
-    def outside_fence(pose: Pose2D) -> bool:
-        assert scenario.geofence is not None
-        corners = footprint_corners(pose.x_m, pose.y_m, pose.yaw_rad, 0.5 * t_cfg.length_m, 0.5 * t_cfg.width_m)
-        return not all(point_in_polygon(x, y, scenario.geofence) for x, y in corners)
-
-    trace = Trace()
-    metrics = MetricsRecorder()
+    per_tick = max(1, round(PHYSICS_RATE_HZ / profile.control_rate_hz))
+    max_steps = math.ceil(scenario.world.duration_limit_s * PHYSICS_RATE_HZ)
+    metrics = scorer.metrics
     segments = [
         Segment(*a, *b)
-        for a, b in zip(
-            [(scenario.start.x_m, scenario.start.y_m), *scenario.waypoints], scenario.waypoints, strict=False
-        )
+        for a, b in zip([(start.x_m, start.y_m), *scenario.mission.waypoints], scenario.mission.waypoints,
+                        strict=False)
     ]
-    pending: list[Measurement] = []
-    step = 0
-    last_tick: Tick | None = None
     error: BaseException | None = None
 
     def summary() -> dict[str, Any]:
-        sim_time = step * dt_phys
         out: dict[str, Any] = {
             "scenario": scenario.name,
-            "controller": controller,
-            "planner": planner,
-            "estimator": scenario.estimator,
+            "controller": profile.controller,
+            "planner": profile.planner,
+            "estimator": profile.estimator,
             "seed": seed,
-            "completed": nav.done,
+            "completed": nav.done and not nav.cancelled,
             "goals_reached": nav.mission.goals_reached,
             "goals_total": nav.mission.goals_total,
             "collisions": metrics.collisions,
-            "min_clearance_m": finite_or_none(metrics.min_clearance_m) if world.obstacles else None,
+            "min_clearance_m": finite_or_none(metrics.min_clearance_m) if plant.world.obstacles else None,
             **metrics.cte_summary(),
             "distance_m": metrics.distance_m,
-            "sim_time_s": sim_time,
+            "sim_time_s": plant.step_index * dt_phys,
             "wall_time_s": time.perf_counter() - wall0,
             "min_person_distance_m": finite_or_none(metrics.min_person_distance_m),
             "unsafe_events": metrics.unsafe_events,
             "stops": dict(sorted(metrics.stops.items())),
             "align_timeouts": sum(1 for e in nav.mission.events if e.kind == "align_timeout"),
             "replans": nav.replans,
-            "link_bytes_lost": link.bytes_lost if link is not None else None,
+            "link_bytes_lost": plant.link.bytes_lost if plant.link is not None else None,
             "notes": list(nav.notes),
         }
         if error is not None:
@@ -244,82 +215,17 @@ def simulate(
         return out
 
     try:
-        while step <= max_steps:
-            t = step * dt_phys
-            if step % per_tick == 0:
-                pressed, reset = scenario.estop_pressed_at(t), scenario.estop_reset_at(t)
-                if estop_source is not None:
-                    ext_pressed, ext_reset = estop_source(t)
-                    pressed, reset = pressed or ext_pressed, reset or ext_reset
-                pending.append(EStop(t, pressed, reset))
-                if on_measurements is not None:
-                    on_measurements(t, pending)
-                tick = nav.step(t, pending)
-                pending = []
-                if link is None:
-                    tractor.set_levels(tick.levels)
-                else:  # through the wire and the microcontroller; its health reaches the next tick
-                    nav.link_ok = link.send(tick.levels, t).ok
-                    tractor.set_levels(link.applied)
-                last_tick = tick
-                pose = tractor.pose
-                clearance = world.clearance(
-                    pose.x_m, pose.y_m, pose.yaw_rad, t_cfg.length_m, t_cfg.width_m, CLEARANCE_HORIZON_M
-                )
-                person_d = min(
-                    (math.hypot(px - pose.x_m, py - pose.y_m) for px, py in world.people_positions(t)),
-                    default=math.inf,
-                )
-                seg = tick.segment
-                unsafe = (
-                    clearance <= 0.0
-                    or (person_d <= stop_radius and abs(tractor.v_mps) > MOVING_MPS)
-                    or (pressed and not (tick.cmd.is_zero and tick.levels == NO_LEVELS))
-                    or (scenario.geofence is not None and outside_fence(pose))
-                )
-                held = tick.action is Action.SLOW and tick.cmd.v_mps == 0.0 and tick.wanted.v_mps != 0.0
-                metrics.on_tick(pose, tick.phase, tick.action, tick.reason, seg, clearance, person_d, unsafe, held)
-                _trace(trace, tick, pose, tractor.v_mps)
-                if on_tick is not None:
-                    on_tick(tick, pose)
+        while plant.step_index <= max_steps:
+            if plant.step_index % per_tick == 0:
+                loop.step(plant.step_index * dt_phys)
                 if nav.done:
                     break
-            tractor.step(dt_phys)
-            step += 1
-            t = step * dt_phys
-            if link is not None:
-                link.step(t)
-                tractor.set_levels(link.applied)  # the watchdog may zero the outputs between ticks
-            x, y, yaw = tractor.x_m, tractor.y_m, tractor.yaw_rad
-            if not flat:
-                prev_roll, prev_pitch = roll, pitch
-                roll, pitch = terrain.attitude(x, y, yaw)
-            if step % every_imu == 0:
-                dt_imu = dt_phys * every_imu
-                if flat:
-                    pending.append(imu.sample(t, dt_imu, tractor.w_radps, tractor.accel_mps2, tractor.v_mps))
-                else:
-                    pending.append(imu.sample(t, dt_imu, tractor.w_radps, tractor.accel_mps2, tractor.v_mps, roll,
-                                              pitch, (roll - prev_roll) / dt_phys, (pitch - prev_pitch) / dt_phys))
-            if step % every_mag == 0:
-                if mag_faults:
-                    disturbance = next((f.field_ut for f in mag_faults if f.active(t)), (0.0, 0.0, 0.0))
-                    mag.set_disturbance(disturbance)
-                pending.append(mag.sample(t, dt_phys * every_mag, yaw, roll, pitch))
-            if step % every_gnss == 0:
-                fix = gnss.sample(t, dt_phys * every_gnss, x, y, yaw, scenario.gnss_mode_at(t))
-                if fix is not None:
-                    pending.append(fix)
-            if step % every_lidar == 0:
-                pending.append(lidar.sample(t, dt_phys * every_lidar, x, y, yaw))
-            if step % every_people == 0:
-                pending.append(people_sensor.sample(t, x, y, yaw, world.people_positions(t)))
+            plant.advance()
     except BaseException as err:
         error = err
-        err.partial_result = RunResult(summary(), trace, scenario, segments)  # type: ignore[attr-defined]
+        err.partial_result = RunResult(summary(), scorer.trace, scenario, segments, profile)  # type: ignore[attr-defined]
         raise
-    del last_tick
-    return RunResult(summary(), trace, scenario, segments)
+    return RunResult(summary(), scorer.trace, scenario, segments, profile)
 
 
 def _trace(trace: Trace, tick: Tick, pose: Pose2D, v_mps: float) -> None:

@@ -1,8 +1,21 @@
 """Scenario files (YAML): the contract of DESIGN.md, validated on load.
 
-Required: `name`, `start`, `waypoints`. Everything else is optional with documented
-defaults. Every problem raises `ScenarioError` naming the file, the key path and the
-expected form.
+A scenario is a machine profile + a mission + a simulated world:
+
+- the machine profile's keys (`forestnav.config.profile`) inline, or `machine: FILE`;
+- the mission's keys (`datum`, `waypoints`, `geofence`, `declination_deg`) inline, or `mission: FILE`
+  (an inline `mission:` mapping is the profile's goal-tolerance section);
+- the world's keys, which only the simulator reads: `start`, `seed`, `duration_limit_s`, `obstacles`,
+  `people`, `gnss`, `estop`, `faults`, `terrain`, `serial_link`, `tractor` (the simulated drive train)
+  and `sensors` (the simulated sensors' noise and distortions).
+
+Required: `name`, `start`, and `waypoints` (inline or in the mission file). Every problem raises
+`ScenarioError` naming the file, the key path and the expected form.
+
+The simulated machine is the one the profile describes: its geometry and sensor mounts are the
+defaults of the world's `tractor` and `sensors` sections, which may still override them (to
+simulate a profile that is wrong). A one-file scenario without `geometry` or `mounts` describes
+the machine through `tractor` and `sensors`, as scenarios always did.
 """
 
 from __future__ import annotations
@@ -14,11 +27,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from forestnav.actuation.levels import DriveCalibration
-from forestnav.control.base import CONTROLLERS
-from forestnav.control.common import MotionConfig
+from forestnav.config.documents import load_mapping, parse_mapping, read_text, resolve
+from forestnav.config.mission import MISSION_KEYS, MissionPlan, load_mission, mission_from_mapping
+from forestnav.config.profile import (
+    PROFILE_KEYS,
+    MachineGeometry,
+    MachineProfile,
+    Mounts,
+    SensorMount,
+    load_profile,
+    profile_from_mapping,
+)
 from forestnav.core.config import (
     check_keys,
     expect_list,
@@ -34,21 +53,12 @@ from forestnav.core.config import (
 )
 from forestnav.core.errors import ScenarioError
 from forestnav.core.types import FIX_MODE_NAMES, FixMode, Pose2D
-from forestnav.estimation.base import ESTIMATORS
 from forestnav.geo.frames import LocalFrame
-from forestnav.planning.base import PLANNERS
-from forestnav.planning.mission import MissionConfig
-from forestnav.plugins import load_plugins
-from forestnav.safety.supervisor import SafetyConfig
 from forestnav.sim import world as W
-from forestnav.sim.sensors import SensorsConfig
+from forestnav.sim.sensors import LidarConfig, MagConfig, SensorsConfig
 from forestnav.sim.tractor import TractorConfig
 
-_YamlLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-DEFAULT_DATUM = (40.2033, -8.4103)  # Coimbra, where the thesis's field tests ran
-DEFAULT_CONTROLLER = "nonlinear"
-DEFAULT_PLANNER = "straight"
-DEFAULT_ESTIMATOR = "ekf"
+PHYSICS_RATE_HZ = 100.0  # the simulator's physics step; the control rate must divide it
 
 
 @dataclass(frozen=True)
@@ -78,56 +88,56 @@ class TimedFault:
     t_s: float
     duration_s: float
     field_ut: tuple[float, float, float] = (0.0, 0.0, 0.0)  # magnetometer disturbance (body frame)
+    sensor: str = ""  # the silenced sensor or stream (silent, stream_loss)
 
     def active(self, t_s: float) -> bool:
         return self.t_s <= t_s < self.t_s + self.duration_s
 
 
+SILENT_SENSORS = ("gnss", "imu", "mag", "lidar", "people")
+STREAMS = ("receiver", "obstacles", "people")  # what a simulated machine serves on its own connection
+
+
 @dataclass(frozen=True)
 class Faults:
-    """Injected faults: magnetic disturbances and serial-link losses."""
+    """Injected faults.
+
+    - `mag_disturbance`: an extra field at the magnetometer (a steel mass nearby);
+    - `link_loss`: the serial cable cut both ways;
+    - `silent`: a sensor sends nothing (its connection stays up);
+    - `stream_loss`: a device's connection closes and cannot be reopened until the fault ends
+      (`receiver`: the GNSS stream with whatever it carries; in process, its measurements are lost).
+    """
 
     mag_disturbance: tuple[TimedFault, ...] = ()
     link_loss: tuple[TimedFault, ...] = ()
+    silent: tuple[TimedFault, ...] = ()
+    stream_loss: tuple[TimedFault, ...] = ()
+
+    def silenced(self, sensor: str, t_s: float) -> bool:
+        return any(f.sensor == sensor and f.active(t_s) for f in self.silent)
+
+    def stream_lost(self, stream: str, t_s: float) -> bool:
+        return any(f.sensor == stream and f.active(t_s) for f in self.stream_loss)
 
 
 @dataclass(frozen=True)
-class Scenario:
-    """A validated scenario file (the contract in DESIGN.md)."""
+class WorldConfig:
+    """What the simulator pretends: the start, the obstacles and people, events, faults, the machine's physics."""
 
-    name: str
-    source: str
     start: Pose2D
-    waypoints: tuple[tuple[float, float], ...]
-    description: str = ""
     seed: int = 1
     duration_limit_s: float = 600.0
-    datum: tuple[float, float] = DEFAULT_DATUM
     obstacles: tuple[W.Obstacle, ...] = ()
     people: tuple[W.Person, ...] = ()
     gnss_mode: FixMode = FixMode.RTK_FIXED
     gnss_events: tuple[GnssEvent, ...] = ()
     estop: tuple[EStopEvent, ...] = ()
-    geofence: tuple[tuple[float, float], ...] | None = None
     faults: Faults = field(default_factory=Faults)
     serial_link: bool = False  # drive the tracks through the emulated microcontroller and its serial link
     terrain: W.TerrainConfig = field(default_factory=W.TerrainConfig)
-    controller: str = DEFAULT_CONTROLLER
-    planner: str = DEFAULT_PLANNER
-    estimator: str = DEFAULT_ESTIMATOR
-    control_rate_hz: float = 20.0
     tractor: TractorConfig = field(default_factory=TractorConfig)
     sensors: SensorsConfig = field(default_factory=SensorsConfig)
-    drive: DriveCalibration = field(default_factory=DriveCalibration)
-    motion: MotionConfig = field(default_factory=MotionConfig)
-    mission: MissionConfig = field(default_factory=MissionConfig)
-    safety: SafetyConfig = field(default_factory=SafetyConfig)
-    controllers: Mapping[str, Any] = field(default_factory=dict)  # per-controller config objects by name
-    planners: Mapping[str, Any] = field(default_factory=dict)
-
-    @property
-    def frame(self) -> LocalFrame:
-        return LocalFrame(*self.datum)
 
     def gnss_mode_at(self, t_s: float) -> FixMode:
         mode = self.gnss_mode
@@ -146,69 +156,152 @@ class Scenario:
                 return True
         return False
 
-    def with_overrides(self, **changes: Any) -> Scenario:
-        return dataclasses.replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: profile + mission + world (the contract in DESIGN.md)."""
+
+    name: str
+    profile: MachineProfile
+    mission: MissionPlan
+    world: WorldConfig
+    source: str = "<scenario>"
+    description: str = ""
+
+    @property
+    def frame(self) -> LocalFrame:
+        return self.mission.frame
+
+    @property
+    def start(self) -> Pose2D:
+        return self.world.start
+
+    @property
+    def waypoints(self) -> tuple[tuple[float, float], ...]:
+        return self.mission.waypoints
+
+    def with_profile(self, **changes: Any) -> Scenario:
+        return dataclasses.replace(self, profile=dataclasses.replace(self.profile, **changes))
+
+    def with_world(self, **changes: Any) -> Scenario:
+        return dataclasses.replace(self, world=dataclasses.replace(self.world, **changes))
 
 
-TOP_KEYS = [
-    "name", "description", "seed", "duration_limit_s", "datum", "start", "waypoints", "obstacles", "people",
-    "gnss", "estop", "geofence", "faults", "controller", "planner", "estimator", "control_rate_hz", "tractor",
-    "sensors", "drive", "motion", "mission", "safety", "controllers", "planners", "serial_link", "terrain",
+WORLD_KEYS = [
+    "start", "seed", "duration_limit_s", "obstacles", "people", "gnss", "estop", "faults", "terrain",
+    "serial_link", "tractor", "sensors",
 ]  # fmt: skip
+_MISSION_INLINE = [k for k in MISSION_KEYS if k not in ("name", "description")]
+_PROFILE_INLINE = [k for k in PROFILE_KEYS if k not in ("name", "description")]
+TOP_KEYS = ["name", "description", "machine", *_PROFILE_INLINE, *_MISSION_INLINE, *WORLD_KEYS]
+_PATH_KEYS = ("drive", "magnetometer")  # profile keys that may name a file, relative to their document
 
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
-    source = str(path)
-    p = Path(path)
-    if not p.exists():
-        raise ScenarioError(source, "", "file not found")
-    if not p.is_file():
-        raise ScenarioError(source, "", "not a file")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError(source, "", f"cannot read the file ({err.__class__.__name__})") from None
-    return parse_scenario(text, source)
+    return parse_scenario(read_text(path), str(path))
 
 
 def parse_scenario(text: str, source: str = "<scenario>") -> Scenario:
-    try:
-        data = yaml.load(text, Loader=_YamlLoader)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(err, "problem", None) or "syntax error"
-        raise ScenarioError(source, "", f"not valid YAML{where}: {problem}") from None
-    if data is None:
-        raise ScenarioError(source, "", "the file is empty; a scenario needs name, start and waypoints")
-    if not isinstance(data, Mapping):
-        raise ScenarioError(source, "", f"a scenario must be a YAML mapping of keys, not a {type(data).__name__}")
+    data = parse_mapping(text, source, "scenario", "name, start and waypoints")
     return _build(data, source)
 
 
 def _build(data: Mapping[str, Any], src: str) -> Scenario:
-    load_plugins()
     check_keys(data, TOP_KEYS, "", src)
-    for key in ("name", "start", "waypoints"):
+    has_mission_file = isinstance(data.get("mission"), str)
+    for key in ("name", "start"):
         if key not in data:
             raise ScenarioError(src, key, "required key is missing")
-    kw: dict[str, Any] = {"source": src, "name": to_str(data["name"], "name", src)}
-    if "description" in data:
-        kw["description"] = to_str(data["description"], "description", src)
+    if "waypoints" not in data and not has_mission_file:
+        raise ScenarioError(src, "waypoints", "required key is missing (or name a file with mission: FILE)")
+    name = to_str(data["name"], "name", src)
+    description = to_str(data["description"], "description", src) if "description" in data else ""
+
+    profile = _profile(data, src)
+    mission = _mission(data, src, name)
+    world = _world(data, src, profile, mission)
+    if mission.declination_rad is None:  # the operator gave the site's declination right
+        mission = dataclasses.replace(mission, declination_rad=world.sensors.mag.declination_rad)
+    steps = PHYSICS_RATE_HZ / profile.control_rate_hz
+    if not math.isclose(steps, round(steps)):
+        raise ScenarioError(
+            src, "control_rate_hz", f"the simulator steps its physics at {PHYSICS_RATE_HZ:g} Hz: the control rate must"
+            f" divide it (1, 2, 4, 5, 10, 20, 25, 50 or 100 Hz), got {profile.control_rate_hz:g}"
+        )
+    return Scenario(name=name, profile=profile, mission=mission, world=world, source=src, description=description)
+
+
+def _profile(data: Mapping[str, Any], src: str) -> MachineProfile:
+    """The machine: the `machine:` file if named, with the scenario's inline profile keys over it."""
+    inline = {k: v for k, v in data.items() if k in _PROFILE_INLINE and not (k == "mission" and isinstance(v, str))}
+    raw: dict[str, Any] = {}
+    file_profile: MachineProfile | None = None
+    if "machine" in data:
+        ref = to_str(data["machine"], "machine", src)
+        path = resolve(ref, src)
+        file_profile = load_profile(path)  # reports the file's own errors against the file
+        doc = load_mapping(path, "machine profile", "at least a name")
+        raw = {k: v for k, v in doc.items() if k not in ("name", "description")}
+        for key in _PATH_KEYS:  # paths in the machine file are relative to it, not to the scenario
+            if isinstance(raw.get(key), str):
+                raw[key] = str(resolve(raw[key], str(path)))
+    merged = _deep_merge(raw, inline)
+    geometry = file_profile.geometry if file_profile is not None else _geometry_from_tractor(data, src)
+    mounts = file_profile.mounts if file_profile is not None else _mounts_from_sensors(data, src)
+    profile = profile_from_mapping(merged, src, geometry=geometry, mounts=mounts)
+    if file_profile is not None:
+        profile = dataclasses.replace(profile, name=file_profile.name, description=file_profile.description)
+    return profile
+
+
+def _deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _deep_merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def _geometry_from_tractor(data: Mapping[str, Any], src: str) -> MachineGeometry:
+    """A one-file scenario's machine geometry: what its simulated machine (`tractor`) has."""
+    base = TractorConfig()
+    section = data.get("tractor")
+    if section is not None:
+        base = from_mapping(TractorConfig, section, "tractor", src)
+    return MachineGeometry(base.length_m, base.width_m, base.tool_width_m, base.track_gauge_m)
+
+
+def _mounts_from_sensors(data: Mapping[str, Any], src: str) -> Mounts:
+    base = SensorsConfig()
+    section = data.get("sensors")
+    if section is not None:
+        base = from_mapping(SensorsConfig, section, "sensors", src)
+    return Mounts(
+        antenna_fwd_m=base.antenna_fwd_m, antenna_left_m=base.antenna_left_m, lidar=SensorMount(base.lidar.mount_fwd_m)
+    )
+
+
+def _mission(data: Mapping[str, Any], src: str, name: str) -> MissionPlan:
+    inline = {k: v for k, v in data.items() if k in _MISSION_INLINE}
+    if isinstance(data.get("mission"), str):
+        if inline:
+            raise ScenarioError(
+                src, sorted(inline)[0], "the mission is in the file named by 'mission'; give it there, not both"
+            )
+        return load_mission(resolve(data["mission"], src))
+    return mission_from_mapping(inline, src, name=name)
+
+
+def _world(data: Mapping[str, Any], src: str, profile: MachineProfile, mission: MissionPlan) -> WorldConfig:
+    kw: dict[str, Any] = {}
     if "seed" in data:
-        kw["seed"] = to_int(data["seed"], "seed", src)
+        kw["seed"] = _seed(data["seed"], "seed", src)
     if "duration_limit_s" in data:
         kw["duration_limit_s"] = _positive(data["duration_limit_s"], "duration_limit_s", src)
-    if "control_rate_hz" in data:
-        kw["control_rate_hz"] = _positive(data["control_rate_hz"], "control_rate_hz", src)
-    datum = DEFAULT_DATUM
-    if "datum" in data:
-        datum = _latlon(data["datum"], "datum", src)
-        kw["datum"] = datum
-    frame = LocalFrame(*datum)
     kw["start"] = _start(data["start"], src)
-    kw["waypoints"] = _waypoints(data["waypoints"], frame, "datum" in data, src)
     kw["obstacles"] = tuple(
         _obstacle(o, join("obstacles", i), src)
         for i, o in enumerate(expect_list(data.get("obstacles", []), "obstacles", src))
@@ -218,8 +311,6 @@ def _build(data: Mapping[str, Any], src: str) -> Scenario:
     )
     if "gnss" in data:
         kw["gnss_mode"], kw["gnss_events"] = _gnss(data["gnss"], src)
-    if "geofence" in data:
-        kw["geofence"] = _geofence(data["geofence"], src)
     if "faults" in data:
         kw["faults"] = _faults(data["faults"], src)
     if "serial_link" in data:
@@ -229,26 +320,35 @@ def _build(data: Mapping[str, Any], src: str) -> Scenario:
     kw["estop"] = tuple(
         _estop(e, join("estop", i), src) for i, e in enumerate(expect_list(data.get("estop", []), "estop", src))
     )
-    for key, registry in (("controller", CONTROLLERS), ("planner", PLANNERS), ("estimator", ESTIMATORS)):
-        if key in data:
-            name = to_str(data[key], key, src)
-            if name not in registry:
-                raise ScenarioError(src, key, f"unknown {key} {name!r}; known: {', '.join(registry.names())}")
-            kw[key] = name
-    sections: dict[str, type] = {
-        "tractor": TractorConfig, "sensors": SensorsConfig, "drive": DriveCalibration,
-        "motion": MotionConfig, "mission": MissionConfig, "safety": SafetyConfig, "terrain": W.TerrainConfig,
-    }  # fmt: skip
-    for key, cls in sections.items():
-        if key in data:
-            kw[key] = from_mapping(cls, data[key], key, src)
-    if "controllers" in data:
-        kw["controllers"] = _plugin_configs(
-            data["controllers"], "controllers", CONTROLLERS.names(), _controller_cfg, src
-        )
-    if "planners" in data:
-        kw["planners"] = _plugin_configs(data["planners"], "planners", PLANNERS.names(), _planner_cfg, src)
-    return Scenario(**kw)
+    if "terrain" in data:
+        kw["terrain"] = from_mapping(W.TerrainConfig, data["terrain"], "terrain", src)
+    geo, mounts = profile.geometry, profile.mounts
+    tractor = TractorConfig(
+        length_m=geo.length_m, width_m=geo.width_m, tool_width_m=geo.tool_width_m, track_gauge_m=geo.track_gauge_m
+    )
+    if "tractor" in data:
+        tractor = from_mapping(TractorConfig, data["tractor"], "tractor", src, base=tractor)
+    kw["tractor"] = tractor
+    mag = MagConfig()
+    if mission.declination_rad is not None:
+        mag = dataclasses.replace(mag, declination_rad=mission.declination_rad)
+    sensors = SensorsConfig(
+        antenna_fwd_m=mounts.antenna_fwd_m,
+        antenna_left_m=mounts.antenna_left_m,
+        lidar=LidarConfig(mount_fwd_m=mounts.lidar.fwd_m),
+        mag=mag,
+    )
+    if "sensors" in data:
+        sensors = from_mapping(SensorsConfig, data["sensors"], "sensors", src, base=sensors)
+    kw["sensors"] = sensors
+    return WorldConfig(**kw)
+
+
+def _seed(value: Any, path: str, src: str) -> int:
+    v = to_int(value, path, src)
+    if not 0 <= v < 2**63:
+        raise ScenarioError(src, path, f"expected a seed in [0, 2**63), got {value}")
+    return v
 
 
 def _positive(value: Any, path: str, src: str) -> float:
@@ -256,20 +356,6 @@ def _positive(value: Any, path: str, src: str) -> float:
     if v <= 0.0:
         raise ScenarioError(src, path, f"expected a positive number, got {value}")
     return v
-
-
-def _latlon(value: Any, path: str, src: str) -> tuple[float, float]:
-    m = expect_mapping(value, path, src)
-    check_keys(m, ["lat", "lon"], path, src)
-    for k in ("lat", "lon"):
-        if k not in m:
-            raise ScenarioError(src, join(path, k), "required key is missing (expected {lat: deg, lon: deg})")
-    lat, lon = to_float(m["lat"], join(path, "lat"), src), to_float(m["lon"], join(path, "lon"), src)
-    if not -90.0 <= lat <= 90.0:
-        raise ScenarioError(src, join(path, "lat"), f"latitude must be within [-90, 90] degrees, got {lat}")
-    if not -180.0 <= lon <= 180.0:
-        raise ScenarioError(src, join(path, "lon"), f"longitude must be within [-180, 180] degrees, got {lon}")
-    return lat, lon
 
 
 def _start(value: Any, src: str) -> Pose2D:
@@ -286,24 +372,6 @@ def _start(value: Any, src: str) -> Pose2D:
     elif "yaw_rad" in m:
         yaw = to_float(m["yaw_rad"], "start.yaw_rad", src)
     return Pose2D(to_float(m["x"], "start.x", src), to_float(m["y"], "start.y", src), math.remainder(yaw, 2 * math.pi))
-
-
-def _waypoints(value: Any, frame: LocalFrame, has_datum: bool, src: str) -> tuple[tuple[float, float], ...]:
-    items = expect_list(value, "waypoints", src)
-    if not items:
-        raise ScenarioError(src, "waypoints", "needs at least one waypoint")
-    out = []
-    for i, w in enumerate(items):
-        path = join("waypoints", i)
-        if isinstance(w, Mapping):
-            if not has_datum:
-                raise ScenarioError(src, path, "a {lat, lon} waypoint needs a 'datum' for the local frame")
-            out.append(frame.to_local(*_latlon(w, path, src)))
-        elif isinstance(w, list):
-            out.append(to_point(w, path, src))
-        else:
-            raise ScenarioError(src, path, "expected [x, y] in local metres or {lat: deg, lon: deg}")
-    return tuple(out)
 
 
 _SHAPE_KEYS = {
@@ -422,22 +490,17 @@ def _estop(value: Any, path: str, src: str) -> EStopEvent:
     )
 
 
-def _geofence(value: Any, src: str) -> tuple[tuple[float, float], ...]:
-    pts = expect_list(value, "geofence", src)
-    if len(pts) < 3:
-        raise ScenarioError(src, "geofence", f"a work-area polygon needs at least 3 points [x, y], got {len(pts)}")
-    poly = tuple(to_point(p, join("geofence", i), src) for i, p in enumerate(pts))
-    area2 = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1], strict=True))
-    if abs(area2) < 1e-9:
-        raise ScenarioError(src, "geofence", "the polygon has no area")
-    return poly
-
-
 def _faults(value: Any, src: str) -> Faults:
     m = expect_mapping(value, "faults", src)
-    check_keys(m, ["mag_disturbance", "link_loss"], "faults", src)
+    kinds = {
+        "mag_disturbance": ["t_s", "duration_s", "field_ut"],
+        "link_loss": ["t_s", "duration_s"],
+        "silent": ["sensor", "t_s", "duration_s"],
+        "stream_loss": ["stream", "t_s", "duration_s"],
+    }
+    check_keys(m, list(kinds), "faults", src)
     out: dict[str, tuple[TimedFault, ...]] = {}
-    for key, keys in (("mag_disturbance", ["t_s", "duration_s", "field_ut"]), ("link_loss", ["t_s", "duration_s"])):
+    for key, keys in kinds.items():
         items = []
         for i, item in enumerate(expect_list(m.get(key, []), join("faults", key), src)):
             path = join(join("faults", key), i)
@@ -453,34 +516,22 @@ def _faults(value: Any, src: str) -> Faults:
                     raise ScenarioError(src, join(path, "field_ut"), "expected [x, y, z] in microtesla")
                 fx, fy, fz = (to_float(v, join(join(path, "field_ut"), j), src) for j, v in enumerate(vals))
                 fld = (fx, fy, fz)
+            sensor = ""
+            for name_key, choices in (("sensor", SILENT_SENSORS), ("stream", STREAMS)):
+                if name_key in fm:
+                    sensor = to_str(fm[name_key], join(path, name_key), src)
+                    if sensor not in choices:
+                        raise ScenarioError(
+                            src, join(path, name_key), f"unknown {name_key} {sensor!r}; known: {', '.join(choices)}"
+                            + _did_you_mean(sensor, list(choices))
+                        )
             items.append(
                 TimedFault(
                     to_float(fm["t_s"], join(path, "t_s"), src, minimum=0.0),
                     _positive(fm["duration_s"], join(path, "duration_s"), src),
                     fld,
+                    sensor,
                 )
             )
         out[key] = tuple(items)
     return Faults(**out)
-
-
-def _controller_cfg(name: str) -> type | None:
-    return getattr(CONTROLLERS.factory(name), "config_type", None)
-
-
-def _planner_cfg(name: str) -> type | None:
-    return getattr(PLANNERS.factory(name), "config_type", None)
-
-
-def _plugin_configs(value: Any, path: str, known: list[str], cfg_type: Any, src: str) -> dict[str, Any]:
-    m = expect_mapping(value, path, src)
-    check_keys(m, known, path, src)
-    out: dict[str, Any] = {}
-    for name, section in m.items():
-        cls = cfg_type(name)
-        if cls is None:
-            if section:
-                raise ScenarioError(src, join(path, name), f"{name} takes no parameters")
-            continue
-        out[name] = from_mapping(cls, section, join(path, name), src)
-    return out

@@ -1,4 +1,4 @@
-"""Sensor models: GNSS (by fix mode), IMU, magnetometer, LiDAR obstacle boxes, person detections.
+"""Sensor models: GNSS (by fix mode), dual-antenna heading, IMU, magnetometer, LiDAR obstacle boxes, person detections.
 
 Each model is sampled by the runner at its own rate and returns measurement value types
 (forestnav.core.types) stamped with the simulation time.
@@ -11,9 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from forestnav.core.angles import wrap_pi
 from forestnav.core.types import (
     FixMode,
     GnssFix,
+    GnssHeading,
     Imu,
     MagField,
     ObstacleBox,
@@ -95,6 +97,16 @@ class PeopleSensorConfig:
 
 
 @dataclass(frozen=True)
+class GnssHeadingConfig:
+    """Dual-antenna (moving-base) GNSS heading: off unless enabled, so existing scenarios are unchanged."""
+
+    enabled: bool = False
+    rate_hz: float = 10.0
+    sigma_rad: float = math.radians(0.3)  # white, 1-sigma: a ~1 m baseline in RTK fixed (the EKF assumes 0.5 deg)
+    offset_rad: float = 0.0  # yaw of the baseline (primary -> secondary antenna) in the body frame
+
+
+@dataclass(frozen=True)
 class SensorsConfig:
     """Every simulated sensor of the box."""
 
@@ -106,6 +118,7 @@ class SensorsConfig:
     mag: MagConfig = field(default_factory=MagConfig)
     lidar: LidarConfig = field(default_factory=LidarConfig)
     people: PeopleSensorConfig = field(default_factory=PeopleSensorConfig)
+    gnss_heading: GnssHeadingConfig = field(default_factory=GnssHeadingConfig)
 
 
 class GnssModel:
@@ -144,6 +157,40 @@ class GnssModel:
             ex, ey = wx + n.single_sigma_m * self._g(), wy + n.single_sigma_m * self._g()
         lat, lon = self.frame.to_wgs84(ax + ex, ay + ey)
         return GnssFix(t_s=t_s, lat_deg=lat, lon_deg=lon, alt_m=50.0, mode=mode, h_sigma_m=sigma)
+
+
+class GnssHeadingModel:
+    """A dual-antenna receiver's heading: the baseline's true yaw plus white noise, only in RTK fixed.
+
+    The baseline's heading needs the carrier-phase ambiguities fixed between the two antennas,
+    so a receiver gives none in any worse mode. ``sample`` is called as often as the runner
+    likes; it reports at ``rate_hz`` (on the grid t0 + k / rate_hz from the first call) and
+    returns None in between, when disabled, and when the fix is not RTK fixed.
+    """
+
+    def __init__(self, cfg: GnssHeadingConfig, convergence_rad: float, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        self._convergence_rad = convergence_rad
+        self._g = Gaussian(rng)
+        self._t0_s: float | None = None
+        self._k = 0  # samples due so far
+
+    def sample(self, t_s: float, yaw_rad: float, mode: FixMode) -> GnssHeading | None:
+        """The heading report at t_s, if one is due, for the body's grid-frame yaw yaw_rad."""
+        c = self.cfg
+        if not c.enabled:
+            return None
+        if self._t0_s is None:
+            self._t0_s = t_s
+        if t_s < self._t0_s + self._k / c.rate_hz - 1e-9:
+            return None
+        while self._t0_s + self._k / c.rate_hz <= t_s + 1e-9:  # a late call reports once, then catches up
+            self._k += 1
+        noise = c.sigma_rad * self._g()  # drawn in every mode, so a mode change does not shift the stream
+        if mode != FixMode.RTK_FIXED:
+            return None
+        # the receiver reports yaw from true north: grid yaw minus the meridian convergence
+        return GnssHeading(t_s, wrap_pi(yaw_rad + c.offset_rad - self._convergence_rad + noise), c.sigma_rad)
 
 
 class ImuModel:

@@ -1,0 +1,137 @@
+"""The mission document (`mission.yaml`): where the work is and what to drive.
+
+    name: north_stand
+    datum: {lat: 40.2033, lon: -8.4103}     # origin of the local ENU frame
+    declination_deg: -0.9                   # magnetic declination at the site (east positive)
+    waypoints:                              # local metres [x, y] or {lat, lon}
+      - [30, 0]
+      - {lat: 40.20357, lon: -8.41030}
+    geofence: [[-5, -5], [40, -5], [40, 40], [-5, 40]]   # work-area polygon, local metres
+
+The first line starts where the machine is when the mission starts (the simulator's start pose,
+or the estimate at START on the machine).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from forestnav.config.documents import load_mapping, parse_mapping
+from forestnav.core.config import check_keys, expect_list, expect_mapping, join, to_float, to_point, to_str
+from forestnav.core.errors import ScenarioError
+from forestnav.geo.frames import LocalFrame
+
+DEFAULT_DATUM = (40.2033, -8.4103)  # Coimbra, where the thesis's field tests ran
+MISSION_KEYS = ["name", "description", "datum", "declination_deg", "waypoints", "geofence"]
+
+
+@dataclass(frozen=True)
+class MissionPlan:
+    """A validated mission: the local frame, the waypoints in it and the work area."""
+
+    name: str
+    waypoints: tuple[tuple[float, float], ...]
+    datum: tuple[float, float] = DEFAULT_DATUM
+    geofence: tuple[tuple[float, float], ...] | None = None
+    declination_rad: float | None = None  # None: not given (the compass then uses 0)
+    description: str = ""
+    source: str = "<mission>"
+    has_datum: bool = False  # the datum was given, not defaulted
+
+    @property
+    def frame(self) -> LocalFrame:
+        return LocalFrame(*self.datum)
+
+
+def load_mission(path: str | Path) -> MissionPlan:
+    data = load_mapping(path, "mission", "waypoints")
+    return mission_from_mapping(data, str(path))
+
+
+def parse_mission(text: str, source: str = "<mission>") -> MissionPlan:
+    return mission_from_mapping(parse_mapping(text, source, "mission", "waypoints"), source)
+
+
+def mission_from_mapping(data: Mapping[str, Any], src: str, *, name: str | None = None) -> MissionPlan:
+    """A mission from its keys (MISSION_KEYS; a scenario passes its own subset of them)."""
+    check_keys(data, MISSION_KEYS, "", src)
+    if "waypoints" not in data:
+        raise ScenarioError(src, "waypoints", "required key is missing")
+    kw: dict[str, Any] = {"source": src}
+    kw["name"] = to_str(data["name"], "name", src) if "name" in data else (name or Path(src).stem)
+    if "description" in data:
+        kw["description"] = to_str(data["description"], "description", src)
+    datum = DEFAULT_DATUM
+    if "datum" in data:
+        datum = latlon(data["datum"], "datum", src)
+        kw["datum"], kw["has_datum"] = datum, True
+    if "declination_deg" in data:
+        dec = to_float(data["declination_deg"], "declination_deg", src)
+        if not -90.0 <= dec <= 90.0:
+            raise ScenarioError(src, "declination_deg", f"expected a declination within [-90, 90] degrees, got {dec}")
+        kw["declination_rad"] = math.radians(dec)
+    kw["waypoints"] = waypoints(data["waypoints"], LocalFrame(*datum), "datum" in data, src)
+    if "geofence" in data:
+        kw["geofence"] = geofence(data["geofence"], src)
+    return MissionPlan(**kw)
+
+
+def mission_to_dict(m: MissionPlan) -> dict[str, Any]:
+    """The mapping `mission_from_mapping` reads back as the same mission (waypoints in local metres)."""
+    out: dict[str, Any] = {"name": m.name}
+    if m.description:
+        out["description"] = m.description
+    out["datum"] = {"lat": m.datum[0], "lon": m.datum[1]}
+    if m.declination_rad is not None:
+        out["declination_deg"] = math.degrees(m.declination_rad)
+    out["waypoints"] = [[x, y] for x, y in m.waypoints]
+    if m.geofence is not None:
+        out["geofence"] = [[x, y] for x, y in m.geofence]
+    return out
+
+
+def latlon(value: Any, path: str, src: str) -> tuple[float, float]:
+    m = expect_mapping(value, path, src)
+    check_keys(m, ["lat", "lon"], path, src)
+    for k in ("lat", "lon"):
+        if k not in m:
+            raise ScenarioError(src, join(path, k), "required key is missing (expected {lat: deg, lon: deg})")
+    lat, lon = to_float(m["lat"], join(path, "lat"), src), to_float(m["lon"], join(path, "lon"), src)
+    if not -90.0 <= lat <= 90.0:
+        raise ScenarioError(src, join(path, "lat"), f"latitude must be within [-90, 90] degrees, got {lat}")
+    if not -180.0 <= lon <= 180.0:
+        raise ScenarioError(src, join(path, "lon"), f"longitude must be within [-180, 180] degrees, got {lon}")
+    return lat, lon
+
+
+def waypoints(value: Any, frame: LocalFrame, has_datum: bool, src: str) -> tuple[tuple[float, float], ...]:
+    items = expect_list(value, "waypoints", src)
+    if not items:
+        raise ScenarioError(src, "waypoints", "needs at least one waypoint")
+    out = []
+    for i, w in enumerate(items):
+        path = join("waypoints", i)
+        if isinstance(w, Mapping):
+            if not has_datum:
+                raise ScenarioError(src, path, "a {lat, lon} waypoint needs a 'datum' for the local frame")
+            out.append(frame.to_local(*latlon(w, path, src)))
+        elif isinstance(w, list):
+            out.append(to_point(w, path, src))
+        else:
+            raise ScenarioError(src, path, "expected [x, y] in local metres or {lat: deg, lon: deg}")
+    return tuple(out)
+
+
+def geofence(value: Any, src: str) -> tuple[tuple[float, float], ...]:
+    pts = expect_list(value, "geofence", src)
+    if len(pts) < 3:
+        raise ScenarioError(src, "geofence", f"a work-area polygon needs at least 3 points [x, y], got {len(pts)}")
+    poly = tuple(to_point(p, join("geofence", i), src) for i, p in enumerate(pts))
+    area2 = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1], strict=True))
+    if abs(area2) < 1e-9:
+        raise ScenarioError(src, "geofence", "the polygon has no area")
+    return poly

@@ -1,0 +1,167 @@
+"""The simulated machine: world, tractor, sensors and (optionally) the serial link, on simulated time.
+
+It is the control loop's source (the sensor samples taken since the last tick) and its actuator
+(levels to the tracks, through the emulated microcontroller when the scenario has a serial link),
+and it alone knows the truth. `advance()` is one physics step (100 Hz): the tractor moves and
+every sensor due at the new time is sampled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from forestnav.core.types import LinkHealth, Measurement, Pose2D, TrackLevels
+from forestnav.safety.supervisor import footprint_corners, point_in_polygon
+from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
+from forestnav.sim.sensors import GnssModel, ImuModel, LidarModel, MagModel, PeopleSensorModel
+from forestnav.sim.tractor import TractorModel
+from forestnav.sim.world import World
+
+CLEARANCE_HORIZON_M = 50.0  # clearance is reported up to this far; farther obstacles do not matter
+
+
+def every(rate_hz: float) -> int:
+    """Physics steps between two samples of a sensor at rate_hz."""
+    return max(1, round(PHYSICS_RATE_HZ / rate_hz))
+
+
+class SimulatedPlant:
+    """Source + actuator of the simulated loop. `streams`: the run's random generators (five used here)."""
+
+    def __init__(self, scenario: Scenario, streams: list[np.random.Generator]) -> None:
+        w = scenario.world
+        s = w.sensors
+        frame = scenario.frame
+        self.scenario = scenario
+        self.world = World(list(w.obstacles), list(w.people))
+        self.tractor = TractorModel(w.tractor, w.start)
+        self.gnss = GnssModel(s, frame, streams[0])
+        self.imu = ImuModel(s.imu, streams[1])
+        self.mag = MagModel(s.mag, frame.convergence_rad, streams[2])
+        self.lidar = LidarModel(s.lidar, self.world, streams[3])
+        self.people_sensor = PeopleSensorModel(s.people, streams[4])
+        self.dt_s = 1.0 / PHYSICS_RATE_HZ
+        self.step_index = 0
+        self._every_gnss, self._every_mag = every(s.gnss_rate_hz), every(s.mag.rate_hz)
+        self._every_lidar, self._every_people, self._every_imu = (
+            every(s.lidar.rate_hz), every(s.people.rate_hz), every(s.imu.rate_hz)
+        )
+        self._pending: list[Measurement] = []
+        self.link = None
+        if w.serial_link:  # imported here: the wire, protocol and emulator cost ~25 ms of start-up
+            from forestnav.sim.link import SimulatedLink
+
+            link_faults = w.faults.link_loss
+            self.link = SimulatedLink(0.0, lambda t_s: any(f.active(t_s) for f in link_faults),
+                                      scenario.profile.link)
+        self._faults = w.faults
+        self._silences = bool(w.faults.silent or w.faults.stream_loss)
+        self._terrain = w.terrain
+        self._flat = w.terrain.flat
+        self._roll, self._pitch = w.terrain.attitude(w.start.x_m, w.start.y_m, w.start.yaw_rad)
+
+    @property
+    def t_s(self) -> float:
+        return self.step_index * self.dt_s
+
+    # ------------------------------------------------------------------ the loop's side
+
+    def poll(self, now_s: float) -> list[Measurement]:
+        out = self._pending
+        self._pending = []
+        return out
+
+    def send(self, levels: TrackLevels, now_s: float) -> LinkHealth | None:
+        if self.link is None:
+            self.tractor.set_levels(levels)
+            return None
+        status = self.link.send(levels, now_s)  # through the wire and the microcontroller
+        self.tractor.set_levels(self.link.applied)
+        return LinkHealth(now_s, status.ok, status.reason)
+
+    # ------------------------------------------------------------------ physics
+
+    def advance(self) -> None:
+        """One physics step; the sensors due at the new time are sampled into the next poll."""
+        tractor = self.tractor
+        tractor.step(self.dt_s)
+        self.step_index += 1
+        step = self.step_index
+        t = step * self.dt_s
+        if self.link is not None:
+            self.link.step(t)
+            tractor.set_levels(self.link.applied)  # the watchdog may zero the outputs between ticks
+        x, y, yaw = tractor.x_m, tractor.y_m, tractor.yaw_rad
+        roll, pitch = self._roll, self._pitch
+        if not self._flat:
+            prev_roll, prev_pitch = roll, pitch
+            roll, pitch = self._roll, self._pitch = self._terrain.attitude(x, y, yaw)
+        pending = self._pending
+        n0 = len(pending)
+        dt = self.dt_s
+        if step % self._every_imu == 0:
+            dt_imu = dt * self._every_imu
+            if self._flat:
+                pending.append(self.imu.sample(t, dt_imu, tractor.w_radps, tractor.accel_mps2, tractor.v_mps))
+            else:
+                pending.append(self.imu.sample(t, dt_imu, tractor.w_radps, tractor.accel_mps2, tractor.v_mps, roll,
+                                               pitch, (roll - prev_roll) / dt, (pitch - prev_pitch) / dt))
+        if step % self._every_mag == 0:
+            mag_faults = self._faults.mag_disturbance
+            if mag_faults:
+                disturbance = next((f.field_ut for f in mag_faults if f.active(t)), (0.0, 0.0, 0.0))
+                self.mag.set_disturbance(disturbance)
+            pending.append(self.mag.sample(t, dt * self._every_mag, yaw, roll, pitch))
+        if step % self._every_gnss == 0:
+            fix = self.gnss.sample(t, dt * self._every_gnss, x, y, yaw, self.scenario.world.gnss_mode_at(t))
+            if fix is not None:
+                pending.append(fix)
+        if step % self._every_lidar == 0:
+            pending.append(self.lidar.sample(t, dt * self._every_lidar, x, y, yaw))
+        if step % self._every_people == 0:
+            pending.append(self.people_sensor.sample(t, x, y, yaw, self.world.people_positions(t)))
+        if self._silences and len(pending) > n0:  # the samples were taken (the noise goes on); they are lost
+            pending[n0:] = [m for m in pending[n0:] if not self._lost(m, t)]
+
+    def _lost(self, m: Measurement, t_s: float) -> bool:
+        from forestnav.core.types import GnssFix, GnssHeading, Imu, MagField, ObstacleBoxes, PersonDetections
+
+        f = self._faults
+        sensor, stream = "", ""
+        if isinstance(m, GnssFix | GnssHeading):
+            sensor, stream = "gnss", "receiver"
+        elif isinstance(m, Imu):
+            sensor, stream = "imu", "receiver"
+        elif isinstance(m, MagField):
+            sensor, stream = "mag", "receiver"
+        elif isinstance(m, ObstacleBoxes):
+            sensor, stream = "lidar", "obstacles"
+        elif isinstance(m, PersonDetections):
+            sensor, stream = "people", "people"
+        return f.silenced(sensor, t_s) or f.stream_lost(stream, t_s)
+
+    # ------------------------------------------------------------------ truth
+
+    @property
+    def pose(self) -> Pose2D:
+        return self.tractor.pose
+
+    def clearance_m(self, pose: Pose2D) -> float:
+        t = self.scenario.world.tractor
+        return self.world.clearance(pose.x_m, pose.y_m, pose.yaw_rad, t.length_m, t.width_m, CLEARANCE_HORIZON_M)
+
+    def person_distance_m(self, pose: Pose2D, t_s: float) -> float:
+        return min(
+            (math.hypot(px - pose.x_m, py - pose.y_m) for px, py in self.world.people_positions(t_s)),
+            default=math.inf,
+        )
+
+    def outside_fence(self, pose: Pose2D) -> bool:
+        fence = self.scenario.mission.geofence
+        if fence is None:
+            return False
+        t = self.scenario.world.tractor
+        corners = footprint_corners(pose.x_m, pose.y_m, pose.yaw_rad, 0.5 * t.length_m, 0.5 * t.width_m)
+        return not all(point_in_polygon(x, y, fence) for x, y in corners)
