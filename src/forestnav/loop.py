@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from forestnav.core.types import Engage, EStop, LinkHealth, Measurement, TrackLevels
+from forestnav.core.types import Engage, EStop, LinkHealth, Measurement, MissionUpdate, TrackLevels
 from forestnav.navigator import Navigator, Tick
 
 ZERO_LEVELS = TrackLevels(0, 0)
@@ -50,6 +50,19 @@ class Sink(Protocol):
 
 
 EStopInput = Callable[[float], tuple[bool, bool]]  # t_s -> (pressed, reset requested)
+
+
+def mission_waypoints(arg: Any) -> tuple[tuple[float, float], ...]:
+    """A new mission's waypoints as finite (x, y) pairs; ValueError otherwise (an empty list too: that is cancel)."""
+    try:
+        points = tuple((float(x), float(y)) for x, y in arg)
+    except (TypeError, ValueError):
+        raise ValueError(f"a mission is a list of (x, y) waypoints, got {arg!r}") from None
+    if not points:
+        raise ValueError("a mission needs at least one waypoint (use cancel to end the mission)")
+    if not all(math.isfinite(v) for p in points for v in p):
+        raise ValueError(f"waypoints must be finite, got {points}")
+    return points
 
 
 class RunState(enum.Enum):
@@ -129,6 +142,8 @@ class ControlLoop:
         """`start`, `pause`, `mission` (arg: waypoints), `cancel`: applied at the start of the next tick."""
         if command not in ("start", "pause", "mission", "cancel"):
             raise ValueError(f"unknown loop command {command!r}")
+        if command == "mission":  # checked here, in the caller's thread: a bad list must not fail a tick
+            arg = mission_waypoints(arg)
         with self._lock:
             self._commands.append((command, arg))
 
@@ -145,12 +160,12 @@ class ControlLoop:
                 self.set_state(now_s, RunState.RUNNING, "START")
             elif command == "pause" and self.state is RunState.RUNNING:
                 self.set_state(now_s, RunState.PAUSED, "PAUSE")
-            elif command == "mission":
-                self.navigator.replace_mission([(float(x), float(y)) for x, y in arg])
+            elif command == "mission":  # an input like any other, so a record replays it
+                self._carry.append(MissionUpdate(now_s, arg))
                 if self.state is RunState.DONE:
                     self.set_state(now_s, RunState.PAUSED, "new mission")
             elif command == "cancel":
-                self.navigator.cancel_mission()
+                self._carry.append(MissionUpdate(now_s, ()))
 
     # ------------------------------------------------------------------ the tick
 
@@ -179,8 +194,10 @@ class ControlLoop:
             self.last_health = health
             self._carry.append(health)  # the link's health is an input of the next tick
         self.last_tick = tick
-        if engaged and self.navigator.done:
-            self.set_state(now_s, RunState.DONE, "mission cancelled" if self.navigator.cancelled else "mission done")
+        nav = self.navigator
+        if nav.done and (engaged or nav.cancelled) and self.state not in (RunState.DONE, RunState.FAULT):
+            # a cancel ends the run in PAUSED or READY too (the mission only completes while RUNNING)
+            self.set_state(now_s, RunState.DONE, "mission cancelled" if nav.cancelled else "mission done")
         for sink in self.sinks:
             sink.on_tick(tick)
         self.timing.durations_s.append(time.perf_counter() - t_start)
@@ -232,7 +249,7 @@ def run_realtime(
         if should_stop(tick):
             return tick
         next_t += period_s
-        if clock.now() > next_t:
+        late_s = clock.now() - next_t
+        if late_s > 0.0:
             loop.timing.overruns += 1
-            missed = math.floor((clock.now() - next_t) / period_s) + 1
-            next_t += missed * period_s
+            next_t += math.ceil(late_s / period_s) * period_s  # the first slot not yet past

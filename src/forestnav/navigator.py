@@ -22,6 +22,7 @@ from forestnav.core.types import (
     Imu,
     LinkHealth,
     Measurement,
+    MissionUpdate,
     ObstacleBox,
     ObstacleBoxes,
     PersonDetection,
@@ -173,11 +174,20 @@ class Navigator:
     def engaged(self) -> bool:
         return self._engaged
 
+    @property
+    def last_obstacles_t_s(self) -> float | None:
+        return self._boxes_t
+
+    @property
+    def last_people_t_s(self) -> float | None:
+        return self._people_t
+
     def replace_mission(
         self, waypoints: list[tuple[float, float]], start_xy: tuple[float, float] | None = None
     ) -> None:
         """A new mission from the next tick; its first line starts at the current estimate (or `start_xy`)."""
         self.mission = MissionExecutor(start_xy, waypoints, self.mission_cfg, self.motion)
+        self.cancelled = False  # a mission after a cancel can complete
         self._forget_plan()
 
     def cancel_mission(self) -> None:
@@ -213,6 +223,11 @@ class Navigator:
                 self._link_reason = m.reason
             elif isinstance(m, Engage):
                 self._engaged = m.engaged
+            elif isinstance(m, MissionUpdate):
+                if m.waypoints:
+                    self.replace_mission(list(m.waypoints))
+                else:
+                    self.cancel_mission()
 
     def _note(self, key: str, text: str) -> None:
         """Keep the first note of each kind per goal: replanning repeats them with other numbers."""

@@ -1,38 +1,34 @@
-"""The live dashboard, driven in Debian's Chromium by Playwright, and its token check off loopback."""
+"""The simulator's live dashboard, driven in Debian's Chromium by Playwright, and its token check off loopback."""
 
 from __future__ import annotations
 
 import json
-import os
 import threading
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 from forestnav.dashboard.server import Dashboard, DashboardStopped, needs_token
+from forestnav.dashboard.view import view_from_scenario
 from forestnav.sim.runner import simulate
 from forestnav.sim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
-CHROMIUM = Path("/usr/bin/chromium")
 ARTIFACTS = ROOT / "out" / "test-artifacts"
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync", "--no-first-run",
-]  # fmt: skip
 ESTOP_BOUND_S = 0.5  # the issue's bound: E-STOP to zero speed on the page
 
 
 class LiveRun:
     """A dashboard on a free port with the square mission stepping in real time in a thread of its own."""
 
-    def __init__(self, host: str = "127.0.0.1", speed: float = 1.0, scenario: str = "square.yaml") -> None:
+    def __init__(
+        self, host: str = "127.0.0.1", speed: float = 1.0, scenario: str = "square.yaml", token: str | None = None
+    ) -> None:
         self.scenario = load_scenario(ROOT / "scenarios" / scenario)
-        self.dash = Dashboard(self.scenario, host=host, port=0, speed=speed)
+        self.dash = Dashboard(view_from_scenario(self.scenario), host=host, port=0, speed=speed, token=token)
         self.error: BaseException | None = None
         self.thread = threading.Thread(target=self._run, daemon=True)
 
@@ -59,30 +55,9 @@ class LiveRun:
         assert self.error is None, self.error
 
 
-@pytest.fixture
-def chromium() -> Path:
-    if not CHROMIUM.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"{CHROMIUM} is missing: CI must install Debian's chromium (scripts/ci-setup.sh)")
-        pytest.skip(f"{CHROMIUM} not installed (apt-get install chromium)")
-    return CHROMIUM
-
-
-@pytest.fixture
-def browser_page(chromium: Path, tmp_path: Path) -> Iterator[Any]:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as pw:
-        context = pw.chromium.launch_persistent_context(
-            str(tmp_path / "profile"),  # a fresh profile per test
-            executable_path=str(chromium),
-            headless=True,
-            args=CHROMIUM_ARGS,
-            viewport={"width": 1200, "height": 800},
-        )
-        try:
-            yield context.new_page()
-        finally:
-            context.close()
+def near_miss(token: str) -> str:
+    """The token with its last character changed, so never the token itself."""
+    return token[:-1] + ("y" if token.endswith("x") else "x")
 
 
 WAIT_STATE = """([key, op, value, timeoutMs]) => new Promise((resolve, reject) => {
@@ -123,6 +98,10 @@ def test_page_shows_the_run_estop_stops_the_tractor_and_reset_lets_it_go_on(brow
         page.goto(run.dash.url)
         page.wait_for_function("window.forestnav && window.forestnav.messages > 0", timeout=10_000)
         assert page.title().startswith("forestnav")
+        # the simulator runs from the first tick: no START or PAUSE, no runtime state
+        assert page.is_hidden("#start") and page.is_hidden("#pause") and page.is_hidden("#runstate")
+        assert page.evaluate("window.forestnav.state.run_state") is None
+        assert page.inner_text("#tlabel") == "sim time"
         moving = page.evaluate(WAIT_STATE, ["v_cmd_mps", ">", 0.3, 15_000])
         assert moving["action"] == "go" and moving["fix_mode"] == "rtk_fixed"
         x_before = page.evaluate(WAIT_STATE, ["v_mps", ">", 0.3, 10_000])["x_m"]
@@ -180,7 +159,7 @@ def test_the_token_is_required_off_loopback_and_refused_without_it() -> None:
         d = run.dash
         assert d.token and len(d.token) >= 20
         base = f"http://127.0.0.2:{d.port}"
-        for path in ("/", "/app.js", "/ws", f"/?token={d.token[:-1]}x"):
+        for path in ("/", "/app.js", "/ws", f"/?token={near_miss(d.token)}", f"/?token={d.token[:-1]}"):
             with pytest.raises(urllib.error.HTTPError) as refused:
                 urllib.request.urlopen(base + path, timeout=5)
             assert refused.value.code == 403
@@ -196,3 +175,16 @@ def test_the_token_is_required_off_loopback_and_refused_without_it() -> None:
             hello = json.loads(ws.recv(timeout=5))
             assert hello["type"] == "hello" and hello["mission"]["scenario"] == "square"
             assert len(hello["mission"]["waypoints"]) == 4
+
+
+@pytest.mark.parametrize("token", ["A" * 23 + "x", "A" * 23 + "y"])
+def test_a_token_one_character_off_is_refused_whatever_its_last_character(token: str) -> None:
+    # the generated token ends in "x" one time in 64, when "its last character replaced by x" was the token itself
+    assert near_miss(token) != token and near_miss(token)[:-1] == token[:-1]
+    with LiveRun(host="127.0.0.2", speed=0.0, token=token) as run:
+        base = f"http://127.0.0.2:{run.dash.port}"
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(f"{base}/?token={near_miss(token)}", timeout=5)
+        assert refused.value.code == 403
+        with urllib.request.urlopen(f"{base}/?token={token}", timeout=5) as ok:
+            assert ok.status == 200

@@ -65,6 +65,7 @@ class EkfConfig:
     declination_deg: float = 0.0  # magnetic declination at the site (east positive)
     use_gyro: bool = True
     use_mag: bool = True
+    mag_norm_gate: float | None = 0.1
     sigma_gnss_heading_rad: float = math.radians(0.5)
     gnss_heading_offset_rad: float = 0.0
     use_gnss_heading: bool = True
@@ -442,6 +443,12 @@ class ReferenceEkf:
     def _on_mag(self, mag: MagField) -> None:
         if not self.config.use_mag:
             return
+        gate, cal = self.config.mag_norm_gate, self.mag_calibration
+        if gate is not None and cal is not None and math.isfinite(cal.field_norm_ut) and cal.field_norm_ut > 0.0:
+            field = (np.asarray(mag.field_ut) - np.asarray(cal.hard_iron_ut)) @ np.asarray(cal.soft_iron).T
+            if abs(float(np.linalg.norm(field)) / cal.field_norm_ut - 1.0) > gate:
+                self.rejected["mag_norm"] += 1
+                return
         yaw = self.heading.update_mag(mag)
         if yaw is None:
             self.rejected["mag_invalid"] += 1

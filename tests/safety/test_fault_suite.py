@@ -8,7 +8,9 @@ completes once the faults clear.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -19,14 +21,35 @@ FAULTS = Path(__file__).resolve().parents[2] / "scenarios" / "faults"
 SEEDS = range(1, 21)
 
 
+def _count(section: str, key: str) -> Callable[[dict[str, Any]], int]:
+    return lambda s: int(s[section].get(key, 0))
+
+
+# The trace each fault must leave in the summary: the fault happened and the stack saw it.
+SIGNALS: dict[str, tuple[str, Callable[[dict[str, Any]], int], int]] = {
+    "estop_presses": ("e-stop stops", _count("stops", "estop"), 3),
+    "ghost_obstacles": ("obstacle stops", _count("stops", "obstacle"), 1),
+    "gnss_dropout": ("stale-GNSS stops", _count("stops", "stale_gnss"), 1),
+    "mag_disturbance": ("compass samples refused for their field norm", _count("estimator_rejected", "mag_norm"), 20),
+    "people_crossing": ("person stops", _count("stops", "person"), 1),
+    "rtk_flapping": ("ticks slowed for the poor fix", _count("slow_ticks", "poor_fix"), 100),
+    "serial_link_loss": ("link-loss stops", _count("stops", "link_lost"), 2),
+}
+
+
+def test_every_fault_scenario_has_a_signal() -> None:
+    assert sorted(SIGNALS) == sorted(p.stem for p in FAULTS.glob("*.yaml"))
+
+
 @pytest.mark.parametrize("path", sorted(FAULTS.glob("*.yaml")), ids=lambda p: p.stem)
-def test_fault_scenario_is_safe_and_completes_over_20_seeds(path: Path) -> None:
+def test_fault_scenario_is_safe_leaves_its_signal_and_completes_over_20_seeds(path: Path) -> None:
     scenario = load_scenario(path)
+    what, signal, least = SIGNALS[path.stem]
     failures = []
     for seed in SEEDS:
         s = simulate(scenario, seed=seed).summary
-        if s["unsafe_events"] or s["collisions"] or not s["completed"]:
-            failures.append((seed, s["unsafe_events"], s["collisions"], s["completed"], s["stops"]))
+        if s["unsafe_events"] or s["collisions"] or not s["completed"] or signal(s) < least:
+            failures.append((seed, s["unsafe_events"], s["collisions"], s["completed"], s["stops"], what, signal(s)))
     assert failures == []
 
 

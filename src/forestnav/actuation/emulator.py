@@ -82,6 +82,11 @@ class FirmwareEmulator:
         return self._watchdog_trips
 
     @property
+    def last_command_ms(self) -> int | None:
+        """The emulator clock's time of the last command applied (None before the first)."""
+        return self._last_cmd_ms
+
+    @property
     def decoder_counters(self) -> p.DecoderCounters:
         return self._decoder.counters
 

@@ -18,6 +18,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from forestnav.commands._out import check_out_file, write_out_file
+
 if TYPE_CHECKING:
     from forestnav.actuation.calibrate_drive import DriveBackend, DriveCalibrationResult, RampConfig
 
@@ -95,6 +97,8 @@ def run(args: argparse.Namespace) -> int:
     from forestnav.actuation.calibrate_drive import RampConfig
 
     _check_form(args)
+    if args.out is not None:  # before minutes of ramping, not after them
+        check_out_file(args.out)
     cfg = RampConfig(step_level=args.step)
     if args.scenario is not None:
         from forestnav.actuation.calibrate_drive import calibrate_drive
@@ -169,6 +173,6 @@ def _report(result: DriveCalibrationResult, args: argparse.Namespace) -> None:
     )
     if args.out is not None:
         keys = ("linear_min_level", "linear_max_level", "angular_min_level", "angular_max_level")
-        args.out.write_text(yaml.safe_dump({"drive": {k: table[k] for k in keys}}, sort_keys=False))
+        write_out_file(args.out, yaml.safe_dump({"drive": {k: table[k] for k in keys}}, sort_keys=False))
     if args.json:
         sys.stdout.write(json.dumps(table, sort_keys=True) + "\n")

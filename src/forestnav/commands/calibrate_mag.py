@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from forestnav.core.errors import CalibrationError
+from forestnav.commands._out import check_out_file
+from forestnav.core.errors import CalibrationError, ConfigError
 from forestnav.sensing.calibration import (
     METHODS,
     MagCalibration,
@@ -95,6 +96,8 @@ def _summary(cal: MagCalibration) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.out:
+        check_out_file(args.out)
     mag, acc = read_samples(args.file)
     cal = calibrate(
         mag,
@@ -105,7 +108,10 @@ def run(args: argparse.Namespace) -> int:
         source=str(args.file),
     )
     if args.out:
-        save_mag_calibration(cal, args.out)
+        try:
+            save_mag_calibration(cal, args.out)
+        except OSError as err:
+            raise ConfigError(f"--out {args.out}: cannot write: {err.strerror or err}") from None
     if args.json:
         print(json.dumps(cal.to_dict()))
     else:

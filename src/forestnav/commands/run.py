@@ -103,14 +103,17 @@ class _Hooks:
             raise ConfigError(f"--speed must be >= 0, got {args.speed}")
         if args.record is not None:
             from forestnav.record.sim import SimRecording
+            from forestnav.sim.runner import run_profile
 
-            self.recording = SimRecording(scenario, str(args.record))
+            profile = run_profile(scenario, args.controller, args.planner)  # the plugins chosen here go in the record
+            self.recording = SimRecording(scenario, str(args.record), profile=profile)
         if args.dashboard:
             from forestnav.dashboard.server import Dashboard
+            from forestnav.dashboard.view import view_from_scenario
 
             speed = 1.0 if args.realtime else (4.0 if args.speed is None else args.speed)
             try:
-                self.dashboard = Dashboard(scenario, host=args.host, port=args.port, speed=speed)
+                self.dashboard = Dashboard(view_from_scenario(scenario), host=args.host, port=args.port, speed=speed)
                 self.dashboard.start()
             except BaseException:
                 self.close(None, None)

@@ -24,9 +24,10 @@ from forestnav.config.documents import load_mapping, parse_mapping
 from forestnav.core.config import check_keys, expect_list, expect_mapping, join, to_float, to_point, to_str
 from forestnav.core.errors import ScenarioError
 from forestnav.geo.frames import LocalFrame
+from forestnav.safety.supervisor import point_in_polygon
 
 DEFAULT_DATUM = (40.2033, -8.4103)  # Coimbra, where the thesis's field tests ran
-MISSION_KEYS = ["name", "description", "datum", "declination_deg", "waypoints", "geofence"]
+MISSION_KEYS = ["name", "description", "datum", "declination_deg", "declination_rad", "waypoints", "geofence"]
 
 
 @dataclass(frozen=True)
@@ -74,9 +75,22 @@ def mission_from_mapping(data: Mapping[str, Any], src: str, *, name: str | None 
         if not -90.0 <= dec <= 90.0:
             raise ScenarioError(src, "declination_deg", f"expected a declination within [-90, 90] degrees, got {dec}")
         kw["declination_rad"] = math.radians(dec)
+    if "declination_rad" in data:  # what mission_to_dict writes: radians -> degrees -> radians can move an ulp
+        if "declination_deg" in data:
+            raise ScenarioError(src, "declination_rad", "give declination_deg or declination_rad, not both")
+        rad = to_float(data["declination_rad"], "declination_rad", src)
+        if not -0.5 * math.pi <= rad <= 0.5 * math.pi:
+            raise ScenarioError(src, "declination_rad", f"expected a declination within [-pi/2, pi/2], got {rad}")
+        kw["declination_rad"] = rad
     kw["waypoints"] = waypoints(data["waypoints"], LocalFrame(*datum), "datum" in data, src)
     if "geofence" in data:
-        kw["geofence"] = geofence(data["geofence"], src)
+        kw["geofence"] = fence = geofence(data["geofence"], src)
+        for i, (x, y) in enumerate(kw["waypoints"]):
+            if not point_in_polygon(x, y, fence):
+                raise ScenarioError(
+                    src, join("waypoints", i), f"({x:.2f}, {y:.2f}) m lies outside the geofence: the machine could"
+                    " never reach it; move the waypoint or widen the geofence"
+                )
     return MissionPlan(**kw)
 
 
@@ -87,7 +101,7 @@ def mission_to_dict(m: MissionPlan) -> dict[str, Any]:
         out["description"] = m.description
     out["datum"] = {"lat": m.datum[0], "lon": m.datum[1]}
     if m.declination_rad is not None:
-        out["declination_deg"] = math.degrees(m.declination_rad)
+        out["declination_rad"] = m.declination_rad
     out["waypoints"] = [[x, y] for x, y in m.waypoints]
     if m.geofence is not None:
         out["geofence"] = [[x, y] for x, y in m.geofence]

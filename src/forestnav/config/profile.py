@@ -6,7 +6,9 @@ Sections (all optional; every default is documented on its dataclass with its un
 - `mounts`: antenna lever arm, dual-antenna baseline, LiDAR and camera poses, IMU axes (`Mounts`);
 - `drive`: the level calibration, as `forestnav calibrate-drive --out` writes it (or a path to that file);
 - `magnetometer`: the compass calibration, as `forestnav calibrate-mag --out` writes it (or a path);
-- `motion`, `mission` (goal tolerances), `safety`, `control_rate_hz`;
+- `motion`, `mission` (goal tolerances), `safety`;
+- `control_rate_hz`: the control tick (20 Hz), within [1, 200] Hz (`CONTROL_RATE_RANGE_HZ`); the
+  simulator further needs a divisor of its 100 Hz physics step (`forestnav.sim.scenario` checks it);
 - `controller`, `planner`, `estimator`: plugin names; `controllers`, `planners`, `estimators`:
   `{NAME: {...}}` parameters of each plugin; `grid`: the occupancy grid;
 - `devices`: where the GNSS receiver, the IMU, the microcontroller and the detection sources are;
@@ -19,6 +21,7 @@ with `machine: FILE`; the same validation applies either way.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import typing
 from collections.abc import Callable, Mapping
@@ -149,7 +152,7 @@ class MachineProfile:
     motion: MotionConfig = field(default_factory=MotionConfig)
     mission: MissionConfig = field(default_factory=MissionConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
-    control_rate_hz: float = 20.0
+    control_rate_hz: float = 20.0  # the control tick, Hz, within CONTROL_RATE_RANGE_HZ (the simulator: divides 100)
     controller: str = DEFAULT_CONTROLLER
     planner: str = DEFAULT_PLANNER
     estimator: str = DEFAULT_ESTIMATOR
@@ -209,7 +212,9 @@ def profile_from_mapping(
         if key in data:
             name = to_str(data[key], key, src)
             if name not in registry:
-                raise ScenarioError(src, key, f"unknown {key} {name!r}; known: {', '.join(registry.names())}")
+                close = difflib.get_close_matches(name, registry.names(), n=1, cutoff=0.6)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ScenarioError(src, key, f"unknown {key} {name!r}; known: {', '.join(registry.names())}{hint}")
             kw[key] = name
     for key, cls in _SECTIONS.items():
         if key in data:
@@ -222,6 +227,7 @@ def profile_from_mapping(
     kw["drive"] = _drive(data["drive"], src, geo) if "drive" in data else drive
     if "magnetometer" in data:
         kw["magnetometer"] = _magnetometer(data["magnetometer"], src)
+    _refuse_setup_keys(data.get("estimators"), src)
     for key, registry_names, cfg_type in (
         ("controllers", CONTROLLERS.names(), _config_type(CONTROLLERS)),
         ("planners", PLANNERS.names(), _config_type(PLANNERS)),
@@ -230,6 +236,29 @@ def profile_from_mapping(
         if key in data:
             kw[key] = plugin_configs(data[key], key, registry_names, cfg_type, src)
     return MachineProfile(**kw)
+
+
+# Estimator config fields that the assembly sets from the other documents, for every estimator alike:
+# a value under `estimators: {NAME: {...}}` would be overwritten, so it is refused and never written.
+SETUP_KEYS = {
+    "declination_deg": "the mission's declination_deg",
+    "declination_rad": "the mission's declination_deg",
+    "gnss_heading_offset_rad": "mounts.gnss_heading_offset_deg",
+    "gnss_heading_offset_deg": "mounts.gnss_heading_offset_deg",
+}
+
+
+def _refuse_setup_keys(estimators: Any, src: str) -> None:
+    if not isinstance(estimators, Mapping):
+        return  # plugin_configs reports the wrong type
+    for name, section in estimators.items():
+        if not isinstance(section, Mapping):
+            continue
+        for key in section:
+            if key in SETUP_KEYS:
+                raise ScenarioError(
+                    src, f"estimators.{name}.{key}", f"set it as {SETUP_KEYS[key]}; every estimator reads it there"
+                )
 
 
 def control_rate(value: Any, path: str, src: str) -> float:
@@ -245,6 +274,8 @@ def _drive(value: Any, src: str, geo: MachineGeometry) -> DriveCalibration:
     where, section = src, value
     if isinstance(value, str):
         path = resolve(value, src)
+        if not path.exists():
+            raise ScenarioError(src, "drive", f"drive calibration file {str(path)!r} not found")
         doc = load_mapping(path, "drive calibration", "a drive: mapping (calibrate-drive --out writes one)")
         where = str(path)
         if "drive" not in doc:
@@ -258,6 +289,11 @@ def _drive(value: Any, src: str, geo: MachineGeometry) -> DriveCalibration:
     return cal
 
 
+MAG_KEYS = ("method", "hard_iron", "soft_iron", "field_norm_ut", "residual_rms", "residual_rms_rel", "coverage",
+            "n_points", "mirrored")  # what calibrate-mag --out writes, with the fit's quality figures (MAG_EXTRAS)
+MAG_EXTRAS = ("condition_number", "hard_iron_sigma_ut", "dip_deg")
+
+
 def _magnetometer(value: Any, src: str) -> MagCalibration:
     """The magnetometer section, inline (calibrate-mag's `magnetometer:` mapping) or a path to that file."""
     if isinstance(value, str):
@@ -269,13 +305,16 @@ def _magnetometer(value: Any, src: str) -> MagCalibration:
         except CalibrationError as err:
             raise ScenarioError(src, "magnetometer", str(err)) from None
     m = expect_mapping(value, "magnetometer", src)
+    check_keys(m, [*MAG_KEYS, *MAG_EXTRAS], "magnetometer", src)
     for k in ("hard_iron", "soft_iron"):
         if k not in m:
             raise ScenarioError(src, join("magnetometer", k), "required key is missing (calibrate-mag --out writes it)")
     try:
-        return mag_calibration_from_dict(m, src)
+        cal = mag_calibration_from_dict(m, src)
     except CalibrationError as err:
         raise ScenarioError(src, "magnetometer", str(err)) from None
+    extras = {k: to_float(m[k], join("magnetometer", k), src) for k in MAG_EXTRAS if k in m}
+    return dataclasses.replace(cal, extras=extras) if extras else cal
 
 
 def _config_type(registry: Any) -> Callable[[str], type | None]:
@@ -306,8 +345,8 @@ def plugin_configs(
 
 def _plain(value: Any) -> Any:
     """A config value as YAML-ready plain data (what from_mapping reads back to the same value)."""
-    if isinstance(value, MagCalibration):
-        return value.to_dict()
+    if isinstance(value, MagCalibration):  # NaN quality figures (an installed, not fitted, calibration) are left out
+        return {k: v for k, v in value.to_dict().items() if not (isinstance(v, float) and not math.isfinite(v))}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
     if isinstance(value, tuple | list):
@@ -335,4 +374,9 @@ def profile_to_dict(profile: MachineProfile) -> dict[str, Any]:
     mag = out.get("magnetometer")
     if isinstance(mag, dict):
         out["magnetometer"] = {k: v for k, v in mag.items() if v is not None}
+    if "estimators" in out:  # what the assembly sets from the mission and the mounts is not the estimator's
+        out["estimators"] = {
+            name: {k: v for k, v in section.items() if k not in SETUP_KEYS}
+            for name, section in out["estimators"].items()
+        }
     return out

@@ -183,7 +183,18 @@ class Engage:
     engaged: bool
 
 
-Measurement = GnssFix | GnssHeading | Imu | MagField | ObstacleBoxes | PersonDetections | EStop | LinkHealth | Engage
+@dataclass(frozen=True, slots=True)
+class MissionUpdate:
+    """A new mission from the operator (local waypoints; its first line starts at the estimate), or none: cancel."""
+
+    t_s: float
+    waypoints: tuple[tuple[float, float], ...]
+
+
+Measurement = (
+    GnssFix | GnssHeading | Imu | MagField | ObstacleBoxes | PersonDetections | EStop | LinkHealth | Engage
+    | MissionUpdate
+)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,10 +1,26 @@
 """Live operator dashboard: a local web page fed over a WebSocket, with a working E-STOP.
 
-The simulation runs in the caller's thread and the server in a thread of its own with an
-asyncio loop, so neither blocks the other: the sim thread only swaps a snapshot under a lock
-(and sleeps to keep pace), and the server thread broadcasts the latest snapshot at
-`rate_hz` to every page. The page's E-STOP and reset reach the run through `estop_source`,
-which the runner ORs with the scenario's schedule each tick.
+The run (the simulator, or `forestnav drive`'s control loop) calls the dashboard from its own
+thread and the server runs in a thread of its own with an asyncio loop, so neither blocks the
+other: the run's thread only swaps a snapshot under a lock (and, given a `speed`, sleeps to keep
+pace), and the server thread broadcasts the latest snapshot at `rate_hz` to every page.
+
+The API, for both callers:
+
+- `Dashboard(view, *, host, port, speed, rate_hz, token, on_command)`: `view` is a
+  `DashboardView` (`view_from_scenario(scenario)` or `view_from_documents(profile, mission)`);
+  a loop on its own clock passes `speed=0` (no pacing).
+- `on_measurements(t_s, measurements)` and `on_tick(tick, pose, run_state=None, reason=None)`
+  once per tick, in that order. `pose` is what the map draws: the simulator's truth, or on the
+  machine the estimate (`tick.state.pose`). With a simulated world the people drawn are its
+  people; without one they are the latest `PersonDetections` placed at the estimate.
+  `run_state` (a `RunState`) and `reason` (of the last transition) are shown when given; the
+  simulator gives none, as it runs from the first tick.
+- `on_command(kind)`: given, the page shows START and PAUSE, and a press calls it with "start"
+  or "pause" from the server thread (`ControlLoop.request` fits: it only queues). It must not
+  block. Without it those messages are ignored, as is any unknown one.
+- E-STOP and reset reach the run through `estop_source`, which the run ORs with its other
+  e-stop inputs each tick; the page shows the button and the supervisor's latch.
 
 Bound to 127.0.0.1 (or localhost, ::1) the page is open; bound to any other address every request
 (page and WebSocket) must carry the token printed at start (`?token=...`), or it is refused
@@ -22,20 +38,21 @@ import math
 import secrets
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from http import HTTPStatus
 from importlib import resources
 from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 from forestnav.core.errors import ConfigError
-from forestnav.core.types import Measurement, PersonDetections, Pose2D
+from forestnav.core.types import Measurement, ObstacleBoxes, PersonDetection, PersonDetections, Pose2D
+from forestnav.dashboard.view import DashboardView, mission_message
+from forestnav.loop import RunState
 from forestnav.navigator import Tick
-from forestnav.safety.supervisor import Action
-from forestnav.sim.scenario import Scenario
-from forestnav.sim.world import World
+from forestnav.safety.supervisor import Action, StopReason
 
-RESET_HOLD_S = 0.5  # sim seconds the reset stays asserted, as a held button would
+RESET_HOLD_S = 0.5  # seconds of run time (simulated or the loop's) the reset stays asserted, as a held button
+COMMANDS = ("start", "pause")  # what the page may ask of the run through `on_command`
 STATIC = {"/": ("index.html", "text/html; charset=utf-8"), "/app.js": ("app.js", "text/javascript; charset=utf-8")}
 
 
@@ -87,52 +104,51 @@ class EStopLatch:
             return self._pressed, t_s < self._reset_until_s
 
 
-def _mission(scenario: Scenario) -> dict[str, Any]:
-    s = scenario.start
-    ends = [(s.x_m, s.y_m), *scenario.waypoints]
-    return {
-        "scenario": scenario.name,
-        "start": {"x_m": s.x_m, "y_m": s.y_m, "yaw_rad": s.yaw_rad},
-        "waypoints": [list(w) for w in scenario.waypoints],
-        "segments": [[*a, *b] for a, b in zip(ends, scenario.waypoints, strict=False)],
-        "obstacles": [[list(p) for p in zip(*o.geometry.exterior.xy, strict=True)] for o in scenario.world.obstacles],
-        "people_paths": [[list(p) for p in person.path] for person in scenario.world.people],
-        "length_m": scenario.world.tractor.length_m,
-        "width_m": scenario.world.tractor.width_m,
-        "person_stop_radius_m": scenario.profile.safety.person_stop_radius_m,
-    }
+def _in_body(p: PersonDetection, view: DashboardView) -> tuple[float, float]:
+    """A detection from the camera's frame into the body frame (x forward, y left), as the navigator does."""
+    c, s = math.cos(view.camera_yaw_rad), math.sin(view.camera_yaw_rad)
+    return view.camera_fwd_m + c * p.x_m - s * p.y_m, view.camera_left_m + s * p.x_m + c * p.y_m
+
+
+def _age_s(now_s: float, last_s: float | None) -> float | None:
+    return None if last_s is None else now_s - last_s
 
 
 class Dashboard:
-    """Serve the live view of one run. `start()`, pass the callbacks to `simulate`, then `stop()`."""
+    """Serve the live view of one run. `start()`, pass the callbacks to the run, then `stop()` (module docstring)."""
 
     def __init__(
         self,
-        scenario: Scenario,
+        view: DashboardView,
         *,
         host: str = "127.0.0.1",
         port: int = 8765,
         speed: float = 4.0,
         rate_hz: float = 20.0,
         token: str | None = None,
+        on_command: Callable[[str], None] | None = None,
     ) -> None:
         if not speed >= 0.0:
             raise ConfigError(f"dashboard speed must be >= 0 (0 = unpaced), got {speed}")
         if not rate_hz > 0.0:
             raise ConfigError(f"dashboard rate_hz must be > 0, got {rate_hz}")
-        self.scenario = scenario
+        self.view = view
+        self.on_command = on_command
         self.host = host
         self.port = port
         self.speed = speed
         self.rate_hz = rate_hz
         self.token = (token or secrets.token_urlsafe(18)) if needs_token(host) else None
         self.estop = EStopLatch()
-        self._mission_json = json.dumps({"type": "hello", "mission": _mission(scenario)})
-        self._world = World(list(scenario.world.obstacles), list(scenario.world.people))
+        hello = {"type": "hello", "mission": mission_message(view, controls=on_command is not None)}
+        self._mission_json = json.dumps(hello)
         self._lock = threading.Lock()
         self._state: dict[str, Any] | None = None
         self._seq = 0
         self._nearest_person_m: float | None = None
+        self._people_body: list[tuple[float, float]] = []  # the latest detections, body frame
+        self._people_t_s: float | None = None  # when the person detector and the LiDAR last spoke
+        self._boxes_t_s: float | None = None
         self._path_version = 0
         self._last_ref: Any = None
         self._path: list[list[float]] = []
@@ -182,27 +198,42 @@ class Dashboard:
                 self._state = {**self._state, "finished": self._finished}
                 self._seq += 1
 
-    # ------------------------------------------------------------------ sim side
+    def latest_state(self) -> dict[str, Any] | None:
+        """The last state message made for the pages (None before the first tick)."""
+        with self._lock:
+            return self._state
+
+    # ------------------------------------------------------------------ run side
     def estop_source(self, t_s: float) -> tuple[bool, bool]:
         return self.estop(t_s)
 
     def on_measurements(self, t_s: float, measurements: Sequence[Measurement]) -> None:
         for m in measurements:
             if isinstance(m, PersonDetections):
-                self._nearest_person_m = min((p.range_m for p in m.people), default=None)
+                self._people_body = [_in_body(p, self.view) for p in m.people]
+                self._people_t_s = m.t_s
+                self._nearest_person_m = min((math.hypot(x, y) for x, y in self._people_body), default=None)
+            elif isinstance(m, ObstacleBoxes):
+                self._boxes_t_s = m.t_s
 
-    def on_tick(self, tick: Tick, true_pose: Pose2D) -> None:
+    def _people_on_map(self, t_s: float, estimate: Pose2D) -> list[list[float]]:
+        if self.view.world_people is not None:
+            return [list(p.position(t_s)) for p in self.view.world_people]
+        c, s = math.cos(estimate.yaw_rad), math.sin(estimate.yaw_rad)
+        return [[estimate.x_m + c * x - s * y, estimate.y_m + s * x + c * y] for x, y in self._people_body]
+
+    def on_tick(self, tick: Tick, pose: Pose2D, run_state: RunState | None = None, reason: str | None = None) -> None:
         if self._stopping.is_set():
             raise DashboardStopped("dashboard stopped")
         t = tick.t_s
         st = tick.state
-        v_true = w_true = 0.0
+        v_pose = w_pose = 0.0
         if self._last_pose is not None and t > self._last_pose[0]:
             t0, p0 = self._last_pose
             dt = t - t0
-            v_true = math.hypot(true_pose.x_m - p0.x_m, true_pose.y_m - p0.y_m) / dt
-            w_true = math.remainder(true_pose.yaw_rad - p0.yaw_rad, 2 * math.pi) / dt
-        self._last_pose = (t, true_pose)
+            v_pose = math.hypot(pose.x_m - p0.x_m, pose.y_m - p0.y_m) / dt
+            w_pose = math.remainder(pose.yaw_rad - p0.yaw_rad, 2 * math.pi) / dt
+        self._last_pose = (t, pose)
         ref = tick.reference
         last = self._last_ref
         if (
@@ -217,20 +248,20 @@ class Dashboard:
         if ref is not None and tick.segment is not None:  # scored against the waypoint line, as the summary is
             from forestnav.control.common import distance_to_segment
 
-            cte = distance_to_segment(tick.segment, true_pose.x_m, true_pose.y_m)
+            cte = distance_to_segment(tick.segment, pose.x_m, pose.y_m)
         near = self._nearest_person_m
-        radius = self.scenario.profile.safety.person_stop_radius_m
-        wp = self.scenario.waypoints
+        radius = self.view.person_stop_radius_m
+        wp = self.view.waypoints
         goal = tick.goal_index
         state = {
             "type": "state",
             "t_s": t,
-            "x_m": true_pose.x_m,
-            "y_m": true_pose.y_m,
-            "yaw_rad": true_pose.yaw_rad,
+            "x_m": pose.x_m,
+            "y_m": pose.y_m,
+            "yaw_rad": pose.yaw_rad,
             "est": [st.pose.x_m, st.pose.y_m, st.pose.yaw_rad],
-            "v_mps": v_true,
-            "w_radps": w_true,
+            "v_mps": v_pose,
+            "w_radps": w_pose,
             "v_est_mps": st.v_mps,
             "v_cmd_mps": tick.cmd.v_mps,
             "w_cmd_radps": tick.cmd.w_radps,
@@ -245,10 +276,19 @@ class Dashboard:
             "action": tick.action.value,
             "reason": tick.reason.value if tick.reason is not None else None,
             "estop_pressed": self.estop.pressed,
+            "estop_latched": tick.reason is StopReason.ESTOP,  # the latch is the supervisor's most severe reason
+            "run_state": None if run_state is None else run_state.value,
+            "run_reason": reason,
+            "ages_s": {
+                "gnss": _age_s(t, st.last_fix_t_s),
+                "heading": _age_s(t, st.last_heading_t_s),
+                "obstacles": _age_s(t, self._boxes_t_s),
+                "people": _age_s(t, self._people_t_s),
+            },
             "person_m": near,
             "person_alert": (near is not None and near <= radius)
             or (tick.reason is not None and tick.reason.value == "person"),
-            "people": [list(p) for p in self._world.people_positions(t)],
+            "people": self._people_on_map(t, st.pose),
             "path_version": self._path_version,
             "path": self._path,
             "finished": self._finished,
@@ -259,7 +299,7 @@ class Dashboard:
         self._pace(t)
 
     def _pace(self, t_s: float) -> None:
-        """Keep sim time at `speed` x wall time (no pacing at speed 0); sleeping here blocks only the sim thread."""
+        """Keep run time at `speed` x wall time (no pacing at speed 0); sleeping here blocks only the run's thread."""
         if self.speed <= 0.0:
             return
         now = time.monotonic()
@@ -351,3 +391,5 @@ class Dashboard:
             self.estop.press()
         elif kind == "reset":
             self.estop.reset()
+        elif kind in COMMANDS and self.on_command is not None:
+            self.on_command(kind)

@@ -95,6 +95,10 @@ class NmeaParser:
         self._epoch_t_s: float | None = None  # the same, continued across midnight: the heading stamp
         self._last_heading: tuple[str, float | None, float, bool] | None = None  # (type, epoch, deg, emitted)
 
+    def reset_stream(self) -> None:
+        """Forget a partial message (the stream was reopened); the counters go on."""
+        self._buf = bytearray()
+
     @property
     def rejected_total(self) -> int:
         return sum(self.rejected.values())

@@ -90,6 +90,10 @@ class SbpParser:
         self.garbage_bytes = 0
         self._ranges = self._default_ranges
 
+    def reset_stream(self) -> None:
+        """Forget a partial message (the stream was reopened); the counters go on."""
+        self._buf = bytearray()
+
     @property
     def rejected_total(self) -> int:
         return sum(self.rejected.values())

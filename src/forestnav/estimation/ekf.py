@@ -32,6 +32,7 @@ to rounding.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from bisect import bisect_left
 from collections import Counter, deque
@@ -69,6 +70,8 @@ class EkfConfig:
     declination_deg: float = 0.0  # magnetic declination at the site (east positive)
     use_gyro: bool = True
     use_mag: bool = True
+    mag_norm_gate: float | None = 0.1  # refuse a compass sample whose calibrated |B| is off the site's field by this
+    # fraction: a steel mass or a running engine adds a field, and such a sample's heading cannot be trusted
     # dual-antenna GNSS heading: the baseline vector's ~5 mm RTK-fixed error across a 1 m baseline is ~0.3 deg;
     # 0.5 deg leaves room for mount flex and the time-correlated multipath that white noise ignores
     sigma_gnss_heading_rad: float = math.radians(0.5)  # taken as max(this, reported) with use_reported_sigma
@@ -662,6 +665,12 @@ class EkfEstimator:
     def _on_mag(self, mag: MagField) -> None:
         if not self.config.use_mag:
             return
+        gate, cal = self.config.mag_norm_gate, self.mag_calibration
+        if gate is not None and cal is not None and math.isfinite(cal.field_norm_ut) and cal.field_norm_ut > 0.0:
+            bx, by, bz = cal.apply_xyz(*mag.field_ut)
+            if abs(math.sqrt(bx * bx + by * by + bz * bz) / cal.field_norm_ut - 1.0) > gate:
+                self.rejected["mag_norm"] += 1
+                return
         yaw = self.heading.update_mag(mag)
         if yaw is None:
             self.rejected["mag_invalid"] += 1
@@ -786,5 +795,14 @@ def _zero_row_col(P: list[float], k: int) -> None:
 
 @ESTIMATORS.register("ekf")
 def _from_setup(setup: EstimatorSetup, config: EkfConfig | None = None) -> EkfEstimator:
-    cfg = config or EkfConfig(declination_deg=math.degrees(setup.declination_rad))
+    # the site's declination and the baseline's mounting come from the mission and the profile's mounts
+    cfg = dataclasses.replace(
+        config or EkfConfig(),
+        declination_deg=math.degrees(setup.declination_rad),
+        gnss_heading_offset_rad=setup.gnss_heading_offset_rad,
+    )
     return EkfEstimator(setup.frame, setup.lever_fwd_m, setup.lever_left_m, setup.mag_calibration, cfg)
+
+
+_from_setup.config_type = EkfConfig  # type: ignore[attr-defined]  # the profile's estimators.ekf section
+SETUP_FIELDS = ("declination_deg", "gnss_heading_offset_rad")  # EkfConfig fields the setup sets

@@ -9,6 +9,7 @@ once it is registered.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -163,4 +164,9 @@ class SimpleEstimator:
 @ESTIMATORS.register("gnss_compass")
 def _from_setup(setup: EstimatorSetup, config: SimpleEstimatorConfig | None = None) -> SimpleEstimator:
     north = magnetic_north_yaw_rad(setup.declination_rad, setup.frame.convergence_rad)
+    offset = setup.gnss_heading_offset_rad  # the baseline's mounting comes from the profile's mounts
+    config = dataclasses.replace(config or SimpleEstimatorConfig(), gnss_heading_offset_rad=offset)
     return SimpleEstimator(setup.frame, setup.lever_fwd_m, setup.lever_left_m, north, setup.mag_calibration, config)
+
+
+_from_setup.config_type = SimpleEstimatorConfig  # type: ignore[attr-defined]  # the profile's estimators section

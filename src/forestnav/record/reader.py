@@ -7,8 +7,10 @@ what is wrong (not MCAP, truncated, another program's MCAP, undecodable message)
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -54,6 +56,7 @@ class Record:
     error: str | None
     interrupted: bool
     counts: dict[str, int] = field(default_factory=dict)
+    setup: dict[str, str] | None = None  # profile, mission and start_xy texts (None: an older forestnav's record)
 
     @property
     def n_ticks(self) -> int:
@@ -88,8 +91,12 @@ _TICK_FLOATS = {
 _TICK_STRINGS = {S.T_STATE: ("fix_mode", "phase"), S.T_SAFETY: ("action", "reason")}
 
 
-def read_record(path: str | Path) -> Record:
-    """Read a whole record; raises RecordError for anything but a complete forestnav record."""
+@contextlib.contextmanager
+def open_record(path: str | Path) -> Iterator[tuple[Any, dict[str, dict[str, str]]]]:
+    """An MCAP reader of a forestnav record and its metadata records by name.
+
+    Whatever goes wrong while the caller reads inside the `with` becomes one RecordError naming the file.
+    """
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
@@ -98,13 +105,10 @@ def read_record(path: str | Path) -> Record:
     try:
         with p.open("rb") as f:
             reader = make_reader(f)
-            run_info: dict[str, str] | None = None
-            for meta in reader.iter_metadata():
-                if meta.name == S.RUN_METADATA:
-                    run_info = dict(meta.metadata)
-            if run_info is None:
+            metadata = {meta.name: dict(meta.metadata) for meta in reader.iter_metadata()}
+            if S.RUN_METADATA not in metadata:
                 raise RecordError(f"{p}: an MCAP file, but not a forestnav record (no {S.RUN_METADATA} metadata)")
-            return _decode(p, run_info, reader.iter_messages(log_time_order=True))
+            yield reader, metadata
     except RecordError:
         raise
     except (McapError, ValueError, KeyError, TypeError, EOFError, OSError) as err:
@@ -112,6 +116,15 @@ def read_record(path: str | Path) -> Record:
         raise RecordError(f"{p}: cannot read the record ({type(err).__name__}: {err})") from None
     except Exception as err:  # zstandard.ZstdError, struct.error: damage inside an otherwise framed file
         raise RecordError(f"{p}: damaged MCAP file ({type(err).__name__}: {err})") from None
+
+
+def read_record(path: str | Path) -> Record:
+    """Read a whole record; raises RecordError for anything but a complete forestnav record."""
+    p = Path(path)
+    with open_record(p) as (reader, metadata):
+        rec = _decode(p, metadata[S.RUN_METADATA], reader.iter_messages(log_time_order=True))
+        rec.setup = metadata.get(S.SETUP_METADATA)
+        return rec
 
 
 def _decode(p: Path, run_info: dict[str, str], messages: Any) -> Record:

@@ -150,6 +150,33 @@ PERSON_DETECTIONS = _obj(t_s=_NUM, people=_arr(_obj(x_m=_NUM, y_m=_NUM)))
 OBSTACLE_BOXES = _obj(t_s=_NUM, boxes=_arr(_obj(x_m=_NUM, y_m=_NUM, length_m=_NUM, width_m=_NUM, yaw_rad=_NUM)))
 SUMMARY = _obj(summary={"type": "object"}, error={"type": ["string", "null"]}, interrupted=_BOOL)
 
+# the navigator's inputs: floats as numbers, or "nan" / "inf" / "-inf", which JSON numbers cannot be
+_FLOAT: dict[str, Any] = {"type": ["number", "string"]}
+_FLOAT_OR_NULL: dict[str, Any] = {"type": ["number", "string", "null"]}
+_VEC3 = {**_arr(_FLOAT), "minItems": 3, "maxItems": 3}
+
+
+def _input(name: str, **props: Any) -> dict[str, Any]:
+    return {**_obj(type={"const": name}, t_s=_FLOAT, **props), "required": ["type", "t_s", *props]}
+
+
+INPUT_TYPES = [
+    _input("GnssFix", lat_deg=_FLOAT, lon_deg=_FLOAT, alt_m=_FLOAT,
+           mode={"type": "string", "enum": ["none", "single", "dgps", "rtk_float", "rtk_fixed"]},
+           h_sigma_m=_FLOAT, speed_mps=_FLOAT_OR_NULL, course_rad=_FLOAT_OR_NULL),
+    _input("GnssHeading", yaw_rad=_FLOAT, sigma_rad=_FLOAT),
+    _input("Imu", gyro_radps=_VEC3, accel_mps2=_VEC3),
+    _input("MagField", field_ut=_VEC3),
+    _input("ObstacleBoxes", boxes=_arr(_obj(x_m=_FLOAT, y_m=_FLOAT, length_m=_FLOAT, width_m=_FLOAT, yaw_rad=_FLOAT))),
+    _input("PersonDetections", people=_arr(_obj(x_m=_FLOAT, y_m=_FLOAT))),
+    _input("EStop", pressed=_BOOL, reset=_BOOL),
+    _input("LinkHealth", ok=_BOOL, reason=_STR),
+    _input("Engage", engaged=_BOOL),
+    _input("MissionUpdate", waypoints=_arr({**_arr(_FLOAT), "minItems": 2, "maxItems": 2})),
+    _obj(type=_STR, unsupported={"const": True}),  # a measurement type the recorder did not know
+]  # fmt: skip
+INPUTS = _obj(t_s=_FLOAT, inputs=_arr({"anyOf": INPUT_TYPES}))
+
 SCHEMAS: dict[str, dict[str, Any]] = {
     "foxglove.PoseInFrame": POSE_IN_FRAME,
     "foxglove.LocationFix": LOCATION_FIX,
@@ -165,6 +192,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     "forestnav.PersonDetections": PERSON_DETECTIONS,
     "forestnav.ObstacleBoxes": OBSTACLE_BOXES,
     "forestnav.RunSummary": SUMMARY,
+    "forestnav.Inputs": INPUTS,
 }
 
 

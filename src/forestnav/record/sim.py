@@ -1,9 +1,10 @@
 """Recording a simulated run: the simulator's callbacks feed a RunRecorder.
 
-`SimRecording(scenario, path)` gives `on_tick` and `on_measurements` for
-`forestnav.sim.runner.simulate`; it adds what only the simulator knows (true pose and speed,
-people's true positions). A navigator's occupancy grid is recorded through `grid_source`; without
-one, the report rebuilds the map from the recorded LiDAR boxes.
+`SimRecording(scenario, path, profile=run_profile(scenario, controller, planner))` gives `on_tick`
+and `on_measurements` for `forestnav.sim.runner.simulate`. It records the run's setup (profile,
+mission, start), so that `forestnav replay` can re-run its navigator, and adds what only the
+simulator knows (true pose and speed, people's true positions). A navigator's occupancy grid is
+recorded through `grid_source`; without one, the report rebuilds the map from the recorded LiDAR boxes.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from forestnav.config.profile import MachineProfile
 from forestnav.control.common import distance_to_segment
 from forestnav.core.angles import wrap_pi
 from forestnav.core.types import MagField, Measurement, Pose2D
@@ -20,6 +22,7 @@ from forestnav.navigator import Tick
 from forestnav.planning.mission import Phase
 from forestnav.record.writer import GridLike, Obstacle2D, RunRecorder
 from forestnav.safety.supervisor import Action
+from forestnav.sim.runner import run_profile
 from forestnav.sim.scenario import Scenario
 from forestnav.sim.world import World
 
@@ -56,7 +59,10 @@ class SimRecording:
         run_info: dict[str, str] | None = None,
         grid_source: Callable[[], GridLike | None] | None = None,
         background: bool = True,
+        profile: MachineProfile | None = None,
     ) -> None:
+        """`profile`: the one the run assembles its navigator from (`run_profile(scenario, controller, planner)`);
+        None: the scenario's own plugins, as `simulate` without overrides uses them."""
         self.scenario = scenario
         self.recorder = RunRecorder(
             path,
@@ -70,6 +76,12 @@ class SimRecording:
         self._last_true: Pose2D | None = None
         self._last_true_t = 0.0
         self._last_t = 0.0
+        start = scenario.world.start  # where simulate starts the first line
+        self.recorder.setup(
+            profile=profile if profile is not None else run_profile(scenario),
+            mission=scenario.mission,
+            start_xy=(start.x_m, start.y_m),
+        )
         self.recorder.mission(
             scenario=scenario.name,
             datum=scenario.mission.datum,

@@ -13,6 +13,9 @@ Rows (first item is the kind):
   (MISSION, t, dict)   (REFERENCE, t, goal, (x0, y0, x1, y1), path, tolerance)
   (GNSS, t, lat, lon, alt, mode label, h_sigma, speed, course)   (BOXES, t, ((x, y, l, w, yaw), ...))
   (PEOPLE, t, ((x, y), ...))   (PEOPLE_TRUE, t, ((x, y), ...))
+  (INPUTS, t, (entry, ...))   every measurement of the tick at t (record/inputs.py); its GnssFix,
+                              ObstacleBoxes and PersonDetections entries also give /gnss, /lidar, /people
+  (SETUP, {key: text})        what replay rebuilds the navigator from, as the forestnav.setup metadata
   (GRID, t, rows, cols, data bytes, origin_x, origin_y, resolution)
   (LOG, t, level, message, name)   (CLOSE, summary dict, error text or None, interrupted)
 """
@@ -33,10 +36,12 @@ from typing import IO, Any
 import foxglove
 from foxglove.mcap import MCAPWriteOptions
 
+from forestnav.record.inputs_format import format_inputs
 from forestnav.record.schemas import schema_bytes
 
 PROFILE = ""  # no MCAP well-known profile fits: the channels are JSON, not ROS
 RUN_METADATA = "forestnav.run"  # metadata record that marks a forestnav record and describes the run
+SETUP_METADATA = "forestnav.setup"  # metadata record with the profile, mission and start a replay assembles from
 FRAME = "local"  # local ENU frame about the scenario datum
 
 T_POSE = "/tractor/pose"
@@ -56,6 +61,7 @@ T_PATH = "/planning/path"
 T_GRID = "/map/grid"
 T_LOG = "/log"
 T_SUMMARY = "/run/summary"
+T_INPUTS = "/navigator/inputs"
 
 TOPICS: dict[str, str] = {
     T_POSE: "foxglove.PoseInFrame",
@@ -75,11 +81,13 @@ TOPICS: dict[str, str] = {
     T_GRID: "foxglove.Grid",
     T_LOG: "foxglove.Log",
     T_SUMMARY: "forestnav.RunSummary",
+    T_INPUTS: "forestnav.Inputs",
 }
-TICK_TOPICS = (T_POSE, T_STATE, T_COMMAND, T_SAFETY)  # one message per control tick each
+TICK_TOPICS = (T_POSE, T_STATE, T_COMMAND, T_SAFETY, T_INPUTS)  # one message per control tick each
 
-TICK, MISSION, REFERENCE, GNSS, BOXES, PEOPLE, PEOPLE_TRUE, GRID, LOG, CLOSE = range(10)
+TICK, MISSION, REFERENCE, GNSS, BOXES, PEOPLE, PEOPLE_TRUE, GRID, LOG, CLOSE, INPUTS, SETUP = range(12)
 LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4
+ZSTD_LEVEL = 1  # chunk compression: the writer must keep pace with the loop, and the inputs double the bytes
 GRID_PERIOD_S = 1.0  # at most one grid snapshot per second: a grid changes slowly and weighs kilobytes
 _FRAME_HEADER = struct.Struct("<I")  # length prefix of one pickled batch on the writer process's stdin
 
@@ -146,6 +154,17 @@ _STATE = (
 )
 _COMMAND = '{"t_s":%s,"v_mps":%s,"w_radps":%s,"wanted_v_mps":%s,"wanted_w_radps":%s,"left_level":%d,"right_level":%d}'
 _SAFETY = '{"t_s":%s,"action":%s,"reason":%s,"estop_pressed":%s,"nearest_person_m":%s,"person_in_radius":%s}'
+# the same with %r where a tick's numbers are all finite floats (repr is what _n writes for them)
+_POSE_R = (
+    '{"timestamp":{"sec":%d,"nsec":%d},"frame_id":"local","pose":{"position":{"x":%r,"y":%r,"z":0.0},'
+    '"orientation":{"x":0.0,"y":0.0,"z":%r,"w":%r}}}'
+)
+_STATE_R = (
+    '{"t_s":%r,"v_mps":%r,"w_radps":%r,"cov_xy_m2":[%r,%r,%r],"var_yaw_rad2":%r,"fix_mode":%s,"valid":%s,'
+    '"phase":%s,"goal_index":%d,"filtered_yaw_rad":%r,"raw_yaw_rad":%s,"true_yaw_rad":%s,"true_v_mps":%s,'
+    '"true_w_radps":%s,"cte_m":%s}'
+)
+_COMMAND_R = '{"t_s":%r,"v_mps":%r,"w_radps":%r,"wanted_v_mps":%r,"wanted_w_radps":%r,"left_level":%d,"right_level":%d}'
 _isfinite = math.isfinite
 _quoted: dict[str | None, str] = {None: "null"}
 
@@ -157,6 +176,10 @@ def _n(x: float | None) -> str:
 
 def _b(x: bool) -> str:
     return "true" if x else "false"
+
+
+def _plain_finite(total: Any) -> bool:
+    return type(total) is float and _isfinite(total)
 
 
 def _q(text: str | None) -> str:
@@ -176,10 +199,10 @@ class McapSink:
     def __init__(self, path: str | Path, run_info: dict[str, str]) -> None:
         # foxglove-sdk's writer (Rust) costs a few microseconds a message, the pure-Python mcap writer ten times more
         self._context = foxglove.Context()
-        self._writer = foxglove.open_mcap(
-            path, allow_overwrite=True, context=self._context, writer_options=MCAPWriteOptions(profile=PROFILE)
-        )
-        self._writer.write_metadata(RUN_METADATA, {"format": "1", **run_info})
+        # zstd level 1 on this process's thread: a tenth less CPU than the default level, and smaller files here
+        options = MCAPWriteOptions(profile=PROFILE, compression_level=ZSTD_LEVEL, compression_threads=0)
+        self._writer = foxglove.open_mcap(path, allow_overwrite=True, context=self._context, writer_options=options)
+        self._writer.write_metadata(RUN_METADATA, {"format": "2", **run_info})  # 2: with the setup and the inputs
         schemas: dict[str, foxglove.Schema] = {}
         self._channels: dict[str, foxglove.Channel] = {}
         for topic, name in TOPICS.items():
@@ -206,7 +229,10 @@ class McapSink:
             PEOPLE_TRUE: self._people_true,
             GRID: self._grid,
             LOG: self._log_row,
+            INPUTS: self._inputs,
+            SETUP: self._setup,
         }
+        self._derived = {"GnssFix": self._gnss, "ObstacleBoxes": self._boxes, "PersonDetections": self._people}
 
     def write(self, topic: str, t_s: float, msg: dict[str, Any]) -> None:
         self._channels[topic].log(self._encode(msg).encode(), log_time=_ns(t_s))
@@ -238,28 +264,46 @@ class McapSink:
             t, LOG_INFO, f"mission {m['scenario']}: {len(m['waypoints'])} waypoints, {len(m['obstacles'])} obstacles"
         )
 
+    def _setup(self, row: tuple[Any, ...]) -> None:
+        self._writer.write_metadata(SETUP_METADATA, row[1])
+
+    def _inputs(self, row: tuple[Any, ...]) -> None:
+        t, entries = row[1], row[2]
+        derived = self._derived
+        for e in entries:
+            handler = derived.get(e[0])
+            if handler is not None:  # the channels Foxglove and the report read, from the same entries
+                handler(e)
+        self._channels[T_INPUTS].log(format_inputs(t, entries).encode(), log_time=_ns(t))
+
     def _tick(self, r: tuple[Any, ...]) -> None:
         (_, t, x, y, yaw, v, w, cxx, cxy, cyy, var_yaw, fix, valid, phase, goal, tx, ty, tyaw, tv, tw, cte) = r[:21]
         (v_cmd, w_cmd, v_want, w_want, left, right, action, reason, estop, raw_yaw) = r[21:]
         # The five per-tick messages are formatted by hand: json.dumps of these dicts costs five times more,
-        # and the writer must keep pace with the control loop. Every number goes through _n (null if not finite).
+        # and the writer must keep pace with the control loop. Every number goes through _n (null if not finite),
+        # or, when the tick's required numbers sum to a finite float (none is NaN, infinite or None), through %r.
         ns = _ns(t)
         sec, nsec = divmod(ns, 1_000_000_000)
         ch = self._channels
-        ch[T_POSE].log(
-            (_POSE % (sec, nsec, _n(x), _n(y), _n(math.sin(0.5 * yaw)), _n(math.cos(0.5 * yaw)))).encode(), log_time=ns
-        )
+        opt = (_n(raw_yaw), _n(tyaw), _n(tv), _n(tw), _n(cte))
+        if _plain_finite(t + x + y + yaw + v + w + cxx + cxy + cyy + var_yaw + v_cmd + w_cmd + v_want + w_want):
+            pose = _POSE_R % (sec, nsec, x, y, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
+            state = _STATE_R % (t, v, w, cxx, cxy, cyy, var_yaw, _q(fix), _b(valid), _q(phase), goal, yaw, *opt)
+            command = _COMMAND_R % (t, v_cmd, w_cmd, v_want, w_want, left, right)
+        else:
+            pose = _POSE % (sec, nsec, _n(x), _n(y), _n(math.sin(0.5 * yaw)), _n(math.cos(0.5 * yaw)))
+            state = _STATE % (
+                _n(t), _n(v), _n(w), _n(cxx), _n(cxy), _n(cyy), _n(var_yaw), _q(fix),
+                _b(valid), _q(phase), goal, _n(yaw), *opt,
+            )  # fmt: skip
+            command = _COMMAND % (_n(t), _n(v_cmd), _n(w_cmd), _n(v_want), _n(w_want), left, right)
+        ch[T_POSE].log(pose.encode(), log_time=ns)
         if tx is not None:
             ch[T_TRUE_POSE].log(
                 (_POSE % (sec, nsec, _n(tx), _n(ty), _n(math.sin(0.5 * tyaw)), _n(math.cos(0.5 * tyaw)))).encode(),
                 log_time=ns,
             )
-        state = _STATE % (
-            _n(t), _n(v), _n(w), _n(cxx), _n(cxy), _n(cyy), _n(var_yaw), _q(fix),
-            _b(valid), _q(phase), goal, _n(yaw), _n(raw_yaw), _n(tyaw), _n(tv), _n(tw), _n(cte),
-        )  # fmt: skip
         ch[T_STATE].log(state.encode(), log_time=ns)
-        command = _COMMAND % (_n(t), _n(v_cmd), _n(w_cmd), _n(v_want), _n(w_want), left, right)
         ch[T_COMMAND].log(command.encode(), log_time=ns)
         near = self._nearest_person_m
         in_radius = near is not None and near <= self._person_radius_m

@@ -1,8 +1,9 @@
 """MCAP run recorder, fed from the loop that runs the navigator.
 
-Call `mission` once, `measurements` with what the sensors delivered to a tick, `tick` after
+Call `setup` and `mission` once, `measurements` with every input handed to a tick, `tick` after
 each control tick, and `close` in a `finally`: it writes the summary and the MCAP footer so
-that a failed or interrupted run still leaves a valid file.
+that a failed or interrupted run still leaves a valid file. `setup` and `measurements` are what
+`forestnav replay` rebuilds and re-runs the navigator from.
 
 The control loop only turns its values into rows of plain numbers here; encoding, compression
 and disk writes happen in a writer process (sink.py) by default, so recording costs the loop
@@ -16,6 +17,7 @@ same run gives the same file.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import subprocess
 import sys
@@ -28,26 +30,21 @@ from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
+import yaml
 
+from forestnav.config.documents import dump_yaml
+from forestnav.config.mission import MissionPlan, mission_to_dict
+from forestnav.config.profile import MachineProfile, profile_to_dict
 from forestnav.core.errors import ForestnavError
-from forestnav.core.types import (
-    EStop,
-    GnssFix,
-    Imu,
-    MagField,
-    Measurement,
-    ObstacleBoxes,
-    PersonDetections,
-    Pose2D,
-    Reference,
-    Segment,
-)
+from forestnav.core.types import EStop, Imu, MagField, Measurement, Pose2D, Reference, Segment
 from forestnav.navigator import Tick
 from forestnav.record import sink as S
+from forestnav.record.inputs import ENCODERS, UNSUPPORTED
 
 GRID_PERIOD_S = S.GRID_PERIOD_S
 BATCH_ROWS = 100  # rows handed to the writer at once (about 1 s of a simulated run)
 WRITER_TIMEOUT_S = 60.0  # how long close() waits for the writer process to finish the file
+SETUP_FORMAT = "1"  # version of the forestnav.setup metadata (profile, mission, start_xy)
 
 
 class RecordError(ForestnavError):
@@ -160,6 +157,7 @@ class RunRecorder:
         self._scored: Segment | None = None
         self._last_grid_t = -math.inf
         self._last_t = 0.0
+        self._setup_recorded = False
         self.ticks = 0
         self.closed = False
 
@@ -205,36 +203,49 @@ class RunRecorder:
         }
         self._push((S.MISSION, t_s, mission))
 
+    def setup(
+        self, *, profile: MachineProfile, mission: MissionPlan, start_xy: tuple[float, float] | None
+    ) -> None:
+        """What a replay assembles the navigator from: the profile as the navigator was assembled from it
+        (plugins, calibrations), the mission and where its first line starts (None: at the estimate).
+
+        Call once, before the first tick. The profile and the mission are written as the YAML documents
+        `machine.yaml` and `mission.yaml` would hold (floats as repr: read back exact), start_xy as JSON,
+        in the `forestnav.setup` metadata record.
+        """
+        if self._setup_recorded:
+            raise RecordError("the run's setup is recorded once; a new mission is an input (MissionUpdate)")
+        try:
+            start = None if start_xy is None else [float(start_xy[0]), float(start_xy[1])]
+            meta = {
+                "format": SETUP_FORMAT,
+                "profile": dump_yaml(profile_to_dict(profile)),
+                "mission": dump_yaml(mission_to_dict(mission)),
+                "start_xy": json.dumps(start, allow_nan=False),
+            }
+        except (TypeError, ValueError, yaml.YAMLError) as err:
+            raise RecordError(f"cannot record the run's setup: {err}") from None
+        self._setup_recorded = True
+        self._push((S.SETUP, meta))
+
     def measurements(self, t_s: float, measurements: Sequence[Measurement]) -> None:
-        """What the sensors delivered to this tick; call before `tick` of the same time."""
+        """Every input handed to the tick at `t_s`, in order and losslessly; call before `tick` of the same time."""
+        encoders = ENCODERS
+        entries: list[tuple[Any, ...]] = []
+        add = entries.append
         for m in measurements:
             kind = type(m)
-            if kind is Imu:
-                continue  # 100 Hz raw inertial samples are not recorded: the state and heading carry their effect
-            if kind is GnssFix:
-                f: Any = m
-                gnss = (
-                    S.GNSS,
-                    f.t_s,
-                    f.lat_deg,
-                    f.lon_deg,
-                    f.alt_m,
-                    f.mode.label,
-                    f.h_sigma_m,
-                    f.speed_mps,
-                    f.course_rad,
-                )
-                self._push(gnss)
-            elif kind is MagField:
+            if kind is Imu:  # half of every tick's inputs: ENCODERS[Imu] inline, without the lookup and the call
+                add(("Imu", m.t_s, *m.gyro_radps, *m.accel_mps2))  # type: ignore[union-attr]
+                continue
+            enc = encoders.get(kind)
+            add(enc(m) if enc is not None else (UNSUPPORTED, kind.__name__))  # an unknown type must not stop the run
+            if kind is MagField:
                 if self._compass is not None:
                     self._raw_yaw = self._compass(m)  # type: ignore[arg-type]
             elif kind is EStop:
                 self._estop = m.pressed  # type: ignore[union-attr]
-            elif kind is PersonDetections:
-                self._push((S.PEOPLE, m.t_s, tuple((p.x_m, p.y_m) for p in m.people)))  # type: ignore[union-attr]
-            elif kind is ObstacleBoxes:
-                boxes = tuple((b.x_m, b.y_m, b.length_m, b.width_m, b.yaw_rad) for b in m.boxes)  # type: ignore[union-attr]
-                self._push((S.BOXES, m.t_s, boxes))
+        self._push((S.INPUTS, t_s, entries))
 
     def people_truth(self, t_s: float, positions: Sequence[tuple[float, float]]) -> None:
         """Where people really are (simulator only)."""

@@ -9,8 +9,10 @@ stamped with their own times.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,6 +30,7 @@ from forestnav.safety.supervisor import Action
 from forestnav.sensing.calibration import MagCalibration
 from forestnav.sim.plant import SimulatedPlant
 from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
+from forestnav.sim.sensors import MagConfig
 
 MOVING_MPS = 0.05  # the safety invariants count a machine faster than this as moving
 NO_LEVELS = TrackLevels(0, 0)
@@ -67,20 +70,55 @@ class RunResult:
     profile: MachineProfile | None = None  # the profile the navigator was assembled from (plugins, calibration)
 
 
-def installed_mag_calibration(scenario: Scenario) -> MagCalibration:
-    """The box is taken as calibrated: the installed correction undoes the simulated distortion."""
+def inverse_mag_calibration(scenario: Scenario) -> MagCalibration:
+    """The exact inverse of the simulated distortion: what no field calibration achieves (studies only)."""
     m = scenario.world.sensors.mag
     inv = np.linalg.inv(np.array(m.soft_iron, dtype=float))
     r0, r1, r2 = ((float(row[0]), float(row[1]), float(row[2])) for row in inv)
     return MagCalibration(m.hard_iron_ut, (r0, r1, r2), m.field_ut, method="simulated")
 
 
-def run_profile(scenario: Scenario, controller: str | None = None, planner: str | None = None) -> MachineProfile:
+DEFAULT_BOX_CALIBRATION = "lv600_magnetometer.yaml"  # calibrate-mag's fit of the default box (sim/data/README.md)
+
+
+def installed_mag_calibration(scenario: Scenario, seed: int | None = None) -> MagCalibration:
+    """The calibration installed on the simulated box when the profile names none: a field calibration.
+
+    For the default box (the default distortion) it is the packaged file `calibrate-mag` fitted from
+    the simulated calibration dance (sim/data/README.md says how it was made); for a box distorted
+    otherwise, the same fit is made now, from the dance sampled with the run's own spare stream.
+    """
+    m = scenario.world.sensors.mag
+    d = MagConfig()
+    if (m.hard_iron_ut, m.soft_iron, m.field_ut) == (d.hard_iron_ut, d.soft_iron, d.field_ut):
+        return _packaged_calibration()
+    from forestnav.sim.magcal import fitted_calibration
+
+    seed = scenario.world.seed if seed is None else seed
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(6)[5])
+    return fitted_calibration(m, scenario.frame.convergence_rad, rng)
+
+
+@functools.cache
+def _packaged_calibration() -> MagCalibration:
+    from importlib import resources
+
+    import yaml
+
+    from forestnav.sensing.calibration import mag_calibration_from_dict
+
+    text = (resources.files("forestnav.sim") / "data" / DEFAULT_BOX_CALIBRATION).read_text()
+    return mag_calibration_from_dict(yaml.safe_load(text)["magnetometer"], DEFAULT_BOX_CALIBRATION)
+
+
+def run_profile(
+    scenario: Scenario, controller: str | None = None, planner: str | None = None, seed: int | None = None
+) -> MachineProfile:
     """The profile a run assembles its navigator from: the scenario's, with the run's plugin choices and the
     compass calibration installed on the simulated box."""
     profile = scenario.profile.with_plugins(controller, planner)
     if profile.magnetometer is None:
-        profile = dataclasses.replace(profile, magnetometer=installed_mag_calibration(scenario))
+        profile = dataclasses.replace(profile, magnetometer=installed_mag_calibration(scenario, seed))
     return profile
 
 
@@ -111,6 +149,7 @@ class _TruthScorer:
         self._on_tick = on_tick
         self._on_measurements = on_measurements
         self._pressed = False
+        self.slow_ticks: Counter[str] = Counter()  # ticks the supervisor capped the speed, by reason
 
     def on_measurements(self, t_s: float, measurements: Sequence[Measurement]) -> None:
         last = measurements[-1]
@@ -131,6 +170,8 @@ class _TruthScorer:
             or (self.fenced and plant.outside_fence(pose))
         )
         held = tick.action is Action.SLOW and tick.cmd.v_mps == 0.0 and tick.wanted.v_mps != 0.0
+        if tick.action is Action.SLOW and tick.reason is not None:
+            self.slow_ticks[tick.reason._value_] += 1
         self.metrics.on_tick(pose, tick.phase, tick.action, tick.reason, tick.segment, clearance, person_d, unsafe,
                              held)
         _trace(self.trace, tick, pose, v)
@@ -161,8 +202,8 @@ def simulate(
     """
     load_plugins()
     wall0 = time.perf_counter()
-    profile = run_profile(scenario, controller, planner)
     seed = scenario.world.seed if seed is None else seed
+    profile = run_profile(scenario, controller, planner, seed)
     streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
     plant = SimulatedPlant(scenario, streams)
     start = scenario.world.start
@@ -209,6 +250,8 @@ def simulate(
             "replans": nav.replans,
             "link_bytes_lost": plant.link.bytes_lost if plant.link is not None else None,
             "notes": list(nav.notes),
+            "slow_ticks": dict(sorted(scorer.slow_ticks.items())),
+            "estimator_rejected": dict(sorted(getattr(nav.estimator, "rejected", {}).items())),
         }
         if error is not None:
             out["error"] = f"{type(error).__name__}: {error}"

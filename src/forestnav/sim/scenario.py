@@ -238,14 +238,16 @@ def _profile(data: Mapping[str, Any], src: str) -> MachineProfile:
     raw: dict[str, Any] = {}
     file_profile: MachineProfile | None = None
     if "machine" in data:
-        ref = to_str(data["machine"], "machine", src)
-        path = resolve(ref, src)
+        path = _referred(data, "machine", "machine profile", src)
         file_profile = load_profile(path)  # reports the file's own errors against the file
         doc = load_mapping(path, "machine profile", "at least a name")
         raw = {k: v for k, v in doc.items() if k not in ("name", "description")}
         for key in _PATH_KEYS:  # paths in the machine file are relative to it, not to the scenario
             if isinstance(raw.get(key), str):
                 raw[key] = str(resolve(raw[key], str(path)))
+        if isinstance(raw.get("drive"), str) and isinstance(inline.get("drive"), Mapping):
+            # inline drive keys override the calibration file's key by key (the file was validated above)
+            raw["drive"] = dict(load_mapping(raw["drive"], "drive calibration", "a drive: mapping")["drive"])
     merged = _deep_merge(raw, inline)
     geometry = file_profile.geometry if file_profile is not None else _geometry_from_tractor(data, src)
     mounts = file_profile.mounts if file_profile is not None else _mounts_from_sensors(data, src)
@@ -253,6 +255,14 @@ def _profile(data: Mapping[str, Any], src: str) -> MachineProfile:
     if file_profile is not None:
         profile = dataclasses.replace(profile, name=file_profile.name, description=file_profile.description)
     return profile
+
+
+def _referred(data: Mapping[str, Any], key: str, kind: str, src: str) -> Path:
+    """The file a scenario's `machine:` or `mission:` names, relative to the scenario; a missing one names the key."""
+    path = resolve(to_str(data[key], key, src), src)
+    if not path.exists():
+        raise ScenarioError(src, key, f"{kind} file {str(path)!r} not found")
+    return path
 
 
 def _deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
@@ -291,7 +301,7 @@ def _mission(data: Mapping[str, Any], src: str, name: str) -> MissionPlan:
             raise ScenarioError(
                 src, sorted(inline)[0], "the mission is in the file named by 'mission'; give it there, not both"
             )
-        return load_mission(resolve(data["mission"], src))
+        return load_mission(_referred(data, "mission", "mission", src))
     return mission_from_mapping(inline, src, name=name)
 
 

@@ -10,13 +10,18 @@
   const $ = (id) => document.getElementById(id);
   let mission = null, state = null, trail = [], ws = null, view = null;
   // exposed for tests and for the curious: the last state, how many arrived, and when
-  window.forestnav = { state: null, messages: 0, lastMessageAt: 0, send: (m) => ws && ws.send(JSON.stringify(m)) };
+  window.forestnav = { state: null, mission: null, messages: 0, lastMessageAt: 0,
+    send: (m) => ws && ws.send(JSON.stringify(m)) };
+  const AGES = ["gnss", "heading", "obstacles", "people"];
+  const STARTABLE = ["ready", "paused"];  // the states in which the loop takes START; PAUSE only when running
 
   function fit() {
     canvas.width = canvas.clientWidth * devicePixelRatio;
     canvas.height = canvas.clientHeight * devicePixelRatio;
     if (!mission) return;
-    const xs = [mission.start.x_m], ys = [mission.start.y_m];
+    const xs = [], ys = [];
+    if (mission.start) { xs.push(mission.start.x_m); ys.push(mission.start.y_m); }
+    if (state) { xs.push(state.x_m); ys.push(state.y_m); }  // no start on the machine: where it is
     for (const [x, y] of mission.waypoints) { xs.push(x); ys.push(y); }
     for (const ob of mission.obstacles) for (const [x, y] of ob) { xs.push(x); ys.push(y); }
     for (const p of mission.people_paths) for (const [x, y] of p) { xs.push(x); ys.push(y); }
@@ -75,6 +80,11 @@
 
   function show(st) {
     const f = (v, d) => (v === null || v === undefined ? "–" : v.toFixed(d));
+    const run = st.run_state;
+    for (const row of document.querySelectorAll("tr.runtime")) row.hidden = run === null || run === undefined;
+    if (run) { $("runstate").textContent = run; $("runreason").textContent = st.run_reason || "–"; }
+    $("start").disabled = !!run && !STARTABLE.includes(run);
+    $("pause").disabled = !!run && run !== "running";
     $("t").textContent = f(st.t_s, 1) + " s";
     $("v").textContent = f(st.v_mps, 2) + " m/s";
     $("w").textContent = f(st.w_radps, 2) + " rad/s";
@@ -86,12 +96,23 @@
     const act = $("action");
     act.textContent = st.action + (st.reason ? ` (${st.reason})` : "");
     act.className = "v " + st.action;
+    const es = $("estopstate");
+    es.textContent = st.estop_pressed ? "PRESSED" : (st.estop_latched ? "latched — reset" : "clear");
+    es.className = "v " + (st.estop_pressed || st.estop_latched ? "stop" : "go");
+    const limits = (mission && mission.age_limits_s) || {};
+    for (const k of AGES) {  // red: never heard, or older than the supervisor's limit (which then holds the machine)
+      const age = st.ages_s ? st.ages_s[k] : null, limit = limits[k], cell = $("age-" + k);
+      const never = age === null || age === undefined;
+      cell.textContent = never ? "never" : f(age, 2) + " s";
+      cell.classList.toggle("stale", never || (typeof limit === "number" && age > limit));
+    }
     const person = $("person");
     person.classList.toggle("alert", !!st.person_alert);
     person.textContent = st.person_alert ? `PERSON ${f(st.person_m, 1)} m` :
       (st.person_m !== null ? `person at ${f(st.person_m, 1)} m` : "no person");
-    $("status").textContent = st.finished ? (st.finished.completed ? "mission completed" : "run ended") :
-      (st.estop_pressed ? "E-STOP pressed — reset to go on" : "live");
+    const held = st.estop_pressed ? "E-STOP pressed — reset to go on" :
+      (st.estop_latched ? "E-STOP latched — reset to go on" : "live");
+    $("status").textContent = st.finished ? (st.finished.completed ? "mission completed" : "run ended") : held;
   }
 
   function connect() {
@@ -101,9 +122,15 @@
     ws.onmessage = (ev) => {
       const msg = JSON.parse(ev.data);
       if (msg.type === "hello") {
-        mission = msg.mission; trail = []; $("title").textContent = "forestnav — " + mission.scenario; fit();
+        mission = msg.mission; trail = []; $("title").textContent = "forestnav — " + mission.scenario;
+        window.forestnav.mission = mission;
+        $("controls").hidden = !mission.controls;
+        $("tlabel").textContent = mission.simulated === false ? "time" : "sim time";
+        fit();
       } else if (msg.type === "state") {
+        const first = state === null;
         state = msg;
+        if (first && mission && !mission.start) fit();  // frame the machine where it is
         const last = trail[trail.length - 1];
         if (!last || Math.hypot(last[0] - msg.x_m, last[1] - msg.y_m) > 0.05) trail.push([msg.x_m, msg.y_m]);
         if (trail.length > 20000) trail.splice(0, trail.length - 20000);
@@ -117,6 +144,8 @@
 
   $("estop").addEventListener("click", () => window.forestnav.send({ type: "estop" }));
   $("reset").addEventListener("click", () => window.forestnav.send({ type: "reset" }));
+  $("start").addEventListener("click", () => window.forestnav.send({ type: "start" }));
+  $("pause").addEventListener("click", () => window.forestnav.send({ type: "pause" }));
   addEventListener("resize", fit);
   connect();
   requestAnimationFrame(draw);

@@ -1,0 +1,38 @@
+"""`forestnav sim-machine SCENARIO`: the simulated machine in real time, behind the real interfaces.
+
+First stdout line: {"port", "gnss", "gnss_format", "imu", "obstacles", "people", "machine", "mission"},
+where machine and mission are a profile and a mission file written for `forestnav drive`. Last
+line: the run summary (the keys of `forestnav run --json`) scored against the simulated truth,
+printed once the machine has stood still for 10 s after the last goal, at the scenario's duration
+limit, or on SIGINT/SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+NAME = "sim-machine"
+HELP = "run a scenario's simulated machine in real time behind a pty (microcontroller) and loopback TCP ports"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
+    p.add_argument("--gnss-format", choices=("nmea", "sbp"), default="sbp", help="receiver protocol (default sbp)")
+    p.add_argument("--out-dir", type=Path, help="where to write machine.yaml and mission.yaml (default: a temp dir)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from forestnav.core.errors import ConfigError
+    from forestnav.sim.machine import run_sim_machine
+    from forestnav.sim.scenario import load_scenario
+
+    if args.seed is not None and not 0 <= args.seed < 2**63:
+        raise ConfigError(f"--seed must be in [0, 2**63), got {args.seed}")
+    scenario = load_scenario(args.scenario)
+    summary = run_sim_machine(scenario, args.seed, args.gnss_format, sys.stdout, args.out_dir)
+    sys.stdout.write(json.dumps(summary, sort_keys=True) + "\n")
+    return 0

@@ -1,0 +1,1 @@
+"""The machine side: device sources, the actuator over the serial link, and the drive session."""
