@@ -21,8 +21,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sbp.imu import MsgImuAux, MsgImuRaw
-from sbp.navigation import MsgPosLLH
 
 from forestnav.actuation import protocol as p
 from forestnav.actuation.calibrate_drive import RampConfig, calibrate_drive, slope_speed_mps
@@ -36,10 +34,11 @@ from forestnav.actuation.machine_backend import (
 from forestnav.cli import build_parser
 from forestnav.commands.calibrate_drive import calibrate_on, run_machine
 from forestnav.core.errors import CalibrationError
-from forestnav.core.types import FixMode, Pose2D, TrackLevels
+from forestnav.core.types import FixMode, GnssFix, Pose2D, TrackLevels
 from forestnav.drivers.nmea import NmeaParser
 from forestnav.drivers.sbp import SbpParser
 from forestnav.drivers.streams import StreamReader
+from forestnav.sim import receiver as rx
 from forestnav.sim.drive_backend import SimDriveBackend
 from forestnav.sim.scenario import Scenario, load_scenario
 from forestnav.sim.sensors import GnssModel, ImuModel
@@ -51,9 +50,8 @@ SQUARE = Path(__file__).resolve().parents[2] / "scenarios" / "square.yaml"
 DT_S = 0.01  # physics and IMU step, as SimDriveBackend
 GNSS_EVERY = 10  # GNSS at 10 Hz
 TOW0_S = 345_600.0  # receiver time of week at simulated t = 0 (a Thursday, 00:00 GPS)
-ACC_RANGE_G = 4.0  # MSG_IMU_AUX imu_conf 0x31: accelerometer +-4 g (bits 0-3 = 1), gyro +-250 deg/s (bits 4-7 = 3)
+ACC_RANGE_G = 4.0  # the IMU's ranges as MSG_IMU_AUX announces them
 GYRO_RANGE_DPS = 250.0
-IMU_CONF = 0x31
 WAIT_S = 0.5  # real-time bound on bytes crossing the pty
 CFG = RampConfig(step_level=2)
 
@@ -73,23 +71,6 @@ class MemorySource:
         pass
 
 
-def _i16(x: float) -> int:
-    return max(-32768, min(32767, round(x)))
-
-
-def nmea_gga(t_s: float, lat: float, lon: float, quality: int) -> bytes:
-    """One GGA sentence as a receiver prints it (time of day from the simulated time)."""
-    tod = t_s % 86400.0
-    hh, mm, ss = int(tod // 3600), int(tod % 3600 // 60), tod % 60
-    lat_d, lon_d = int(abs(lat)), int(abs(lon))
-    body = (f"GPGGA,{hh:02d}{mm:02d}{ss:05.2f},{lat_d:02d}{(abs(lat) - lat_d) * 60:010.7f},{'N' if lat >= 0 else 'S'},"
-            f"{lon_d:03d}{(abs(lon) - lon_d) * 60:010.7f},{'E' if lon >= 0 else 'W'},{quality},14,0.7,50.000,M,0.0,M,,")
-    cs = 0
-    for ch in body.encode():
-        cs ^= ch
-    return f"${body}*{cs:02X}\r\n".encode()
-
-
 class SimulatedMachine:
     """Everything on the far side of the serial port and the receiver's stream, on one simulated clock."""
 
@@ -105,7 +86,7 @@ class SimulatedMachine:
         self.gnss_format = gnss_format
         self.gnss_out = MemorySource()
         self.imu_out = MemorySource() if gnss_format == "nmea" else self.gnss_out  # NMEA carries no IMU
-        self.imu_out.buf += MsgImuAux(sender=0x42, imu_type=0, temp=0, imu_conf=IMU_CONF).to_binary()
+        self.imu_out.buf += rx.sbp_imu_aux(ACC_RANGE_G, GYRO_RANGE_DPS)
         self.k = 0  # physics steps since t = 0
         self.fix_mode = scenario.world.gnss_mode
         self.float_from_s: float | None = None  # the fix degrades to RTK float from here
@@ -149,14 +130,14 @@ class SimulatedMachine:
             tr = self.tractor
             self.distance_m += math.hypot(tr.x_m - x0, tr.y_m - y0)
             imu = self.imu.sample(self.t_s, DT_S, tr.w_radps, tr.accel_mps2, tr.v_mps)
-            self._send_imu(imu.gyro_radps, imu.accel_mps2)
+            self.imu_out.buf += rx.sbp_imu_raw(imu, TOW0_S + self.t_s, ACC_RANGE_G, GYRO_RANGE_DPS)
             if self.k % GNSS_EVERY == 0:
                 mode = self.fix_mode
                 if self.float_from_s is not None and self.t_s >= self.float_from_s:
                     mode = FixMode.RTK_FLOAT
                 fix = self.gnss.sample(self.t_s, GNSS_EVERY * DT_S, tr.x_m, tr.y_m, tr.yaw_rad, mode)
                 if fix is not None:
-                    self._send_fix(fix.lat_deg, fix.lon_deg, mode)
+                    self._send_fix(fix)
             self._pump()
             self.applied_log.append((self.t_s, self.runner.emulator.applied))
         if self.tcp is not None:
@@ -164,22 +145,11 @@ class SimulatedMachine:
         if not self.cut() and self.link is not None:  # the acks are on their way back: let them reach the host
             select.select([self.link.port.fileno()], [], [], WAIT_S)
 
-    def _send_imu(self, gyro: tuple[float, float, float], acc: tuple[float, float, float]) -> None:
-        tow_ms = (TOW0_S + self.t_s) * 1000.0
-        kg = 32768.0 / math.radians(GYRO_RANGE_DPS)
-        ka = 32768.0 / (ACC_RANGE_G * 9.80665)
-        msg = MsgImuRaw(sender=0x42, tow=int(tow_ms), tow_f=int((tow_ms % 1.0) * 256),
-                        acc_x=_i16(acc[0] * ka), acc_y=_i16(acc[1] * ka), acc_z=_i16(acc[2] * ka),
-                        gyr_x=_i16(gyro[0] * kg), gyr_y=_i16(gyro[1] * kg), gyr_z=_i16(gyro[2] * kg))
-        self.imu_out.buf += msg.to_binary()
-
-    def _send_fix(self, lat: float, lon: float, mode: FixMode) -> None:
+    def _send_fix(self, fix: GnssFix) -> None:
         if self.gnss_format == "nmea":
-            self.gnss_out.buf += nmea_gga(self.t_s, lat, lon, {FixMode.RTK_FIXED: 4, FixMode.RTK_FLOAT: 5}[mode])
-            return
-        flags = {FixMode.RTK_FIXED: 4, FixMode.RTK_FLOAT: 3}[mode]
-        self.gnss_out.buf += MsgPosLLH(sender=0x42, tow=round((TOW0_S + self.t_s) * 1000.0), lat=lat, lon=lon,
-                                       height=50.0, h_accuracy=15, v_accuracy=30, n_sats=14, flags=flags).to_binary()
+            self.gnss_out.buf += rx.gga(fix, self.t_s)  # time of day from the simulated time
+        else:
+            self.gnss_out.buf += rx.sbp_pos_llh(fix, TOW0_S + self.t_s)
 
     def backend(self) -> MachineDriveBackend:
         if self.gnss_format == "nmea":

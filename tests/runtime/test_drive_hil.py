@@ -20,6 +20,7 @@ pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs a pty"
 PERIOD_S = 0.05  # the profile's 20 Hz control tick
 GNSS_TIMEOUT_S = 1.0  # SafetyConfig.gnss_timeout_s, the default in these profiles
 PEOPLE_TIMEOUT_S = 1.0  # SafetyConfig.people_timeout_s
+OBSTACLES_TIMEOUT_S = 1.0  # SafetyConfig.obstacles_timeout_s
 JITTER_SLACK_S = 0.03  # a real-time tick may start this late on a loaded machine
 WATCHDOG_S = 0.5  # the firmware's output watchdog
 
@@ -34,6 +35,7 @@ def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, HilRun]]
         HilRun("people_nmea", SCENARIOS / "faults" / "people_crossing.yaml", work, gnss_format="nmea"),
         HilRun("gnss_loss", SCENARIOS / "hil" / "gnss_loss.yaml", work, gnss_format="nmea"),
         HilRun("silent_people", SCENARIOS / "hil" / "silent_people.yaml", work, gnss_format="sbp"),
+        HilRun("garbage_obstacles", SCENARIOS / "hil" / "garbage_obstacles.yaml", work, gnss_format="nmea"),
         HilRun("killed", SCENARIOS / "hil" / "line.yaml", work, gnss_format="sbp", kill_drive_after_s=15.0),
     ]
     run_all(runs)
@@ -95,6 +97,16 @@ def test_a_silent_person_detector_stops_the_machine_within_its_timeout(hil: dict
     stop = next(e for e in d["stop_events"] if e["stop"] == "stale_people")
     assert PEOPLE_TIMEOUT_S < stop["people_age_s"] <= PEOPLE_TIMEOUT_S + PERIOD_S + JITTER_SLACK_S
     assert d["drivers"]["people"]["reopens"] == 0  # silent, not disconnected
+
+
+def test_garbage_on_the_obstacle_stream_gives_the_stale_obstacles_stop(hil: dict[str, HilRun]) -> None:
+    r = hil["garbage_obstacles"]
+    _completed_safely(r)
+    d = r.drive_summary
+    assert d is not None
+    stop = next(e for e in d["stop_events"] if e["stop"] == "stale_obstacles")
+    assert OBSTACLES_TIMEOUT_S < stop["obstacles_age_s"] <= OBSTACLES_TIMEOUT_S + PERIOD_S + JITTER_SLACK_S
+    assert sum(d["drivers"]["obstacles"]["rejected"].values()) >= 10  # the noise was read and refused
 
 
 def test_killing_drive_mid_leg_lets_the_firmware_watchdog_zero_the_outputs(hil: dict[str, HilRun]) -> None:

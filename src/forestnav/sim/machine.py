@@ -227,7 +227,7 @@ class SimulatedMachine:
         self.scenario = scenario
         self.seed = scenario.world.seed if seed is None else seed
         self.gnss_format = gnss_format
-        streams = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(6)]
+        streams = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(8)]
         # the serial link is the real one over the pty here, not the in-process model
         self.plant = SimulatedPlant(scenario.with_world(serial_link=False), streams)
         self.profile = run_profile(scenario)
@@ -239,6 +239,7 @@ class SimulatedMachine:
         self.obstacles = LoopbackServer("obstacles")
         self.people = LoopbackServer("people")
         self.out_dir = out_dir if out_dir is not None else Path(tempfile.mkdtemp(prefix="forestnav-sim-machine-"))
+        self._noise = streams[7]  # garbage on a stream: noise from the run's own stream, so reruns match
         self.watchdog_events: list[dict[str, Any]] = []
         self._trips = 0
         self._applied = self.emulator.applied
@@ -351,12 +352,19 @@ class SimulatedMachine:
                 people_out += encode_people(m)
         if nmea:
             assert self.imu is not None
-            self.imu.send(bytes(imu_out))
-            self.gnss.send(bytes(gnss_out))
+            self.imu.send(self._garble("receiver", t_s, imu_out))
+            self.gnss.send(self._garble("receiver", t_s, gnss_out))
         else:
-            self.gnss.send(bytes(imu_out + gnss_out))
-        self.obstacles.send(bytes(obstacles_out))
-        self.people.send(bytes(people_out))
+            self.gnss.send(self._garble("receiver", t_s, imu_out + gnss_out))
+        self.obstacles.send(self._garble("obstacles", t_s, obstacles_out))
+        self.people.send(self._garble("people", t_s, people_out))
+
+    def _garble(self, stream: str, t_s: float, data: bytearray) -> bytes:
+        """The stream's bytes, or as many bytes of noise while a `garbage` fault is on (the plant lost the data)."""
+        if not self.scenario.world.faults.garbled(stream, t_s):
+            return bytes(data)
+        n = max(len(data), 16)
+        return self._noise.integers(0, 256, n, dtype=np.uint8).tobytes()
 
     # ------------------------------------------------------------------ real time
 

@@ -15,7 +15,7 @@ import numpy as np
 from forestnav.core.types import LinkHealth, Measurement, Pose2D, TrackLevels
 from forestnav.safety.supervisor import footprint_corners, point_in_polygon
 from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
-from forestnav.sim.sensors import GnssModel, ImuModel, LidarModel, MagModel, PeopleSensorModel
+from forestnav.sim.sensors import GnssHeadingModel, GnssModel, ImuModel, LidarModel, MagModel, PeopleSensorModel
 from forestnav.sim.tractor import TractorModel
 from forestnav.sim.world import World
 
@@ -28,7 +28,8 @@ def every(rate_hz: float) -> int:
 
 
 class SimulatedPlant:
-    """Source + actuator of the simulated loop. `streams`: the run's random generators (five used here)."""
+    """Source + actuator of the simulated loop. `streams`: the run's random generators (0-4 always, 6 for a
+    dual-antenna heading; 5 belongs to the compass calibration)."""
 
     def __init__(self, scenario: Scenario, streams: list[np.random.Generator]) -> None:
         w = scenario.world
@@ -42,6 +43,9 @@ class SimulatedPlant:
         self.mag = MagModel(s.mag, frame.convergence_rad, streams[2])
         self.lidar = LidarModel(s.lidar, self.world, streams[3])
         self.people_sensor = PeopleSensorModel(s.people, streams[4])
+        self.gnss_heading = (
+            GnssHeadingModel(s.gnss_heading, frame.convergence_rad, streams[6]) if s.gnss_heading.enabled else None
+        )
         self.dt_s = 1.0 / PHYSICS_RATE_HZ
         self.step_index = 0
         self._every_gnss, self._every_mag = every(s.gnss_rate_hz), every(s.mag.rate_hz)
@@ -57,7 +61,7 @@ class SimulatedPlant:
             self.link = SimulatedLink(0.0, lambda t_s: any(f.active(t_s) for f in link_faults),
                                       scenario.profile.link)
         self._faults = w.faults
-        self._silences = bool(w.faults.silent or w.faults.stream_loss)
+        self._silences = bool(w.faults.silent or w.faults.stream_loss or w.faults.garbage)
         self._terrain = w.terrain
         self._flat = w.terrain.flat
         self._roll, self._pitch = w.terrain.attitude(w.start.x_m, w.start.y_m, w.start.yaw_rad)
@@ -115,9 +119,12 @@ class SimulatedPlant:
                 self.mag.set_disturbance(disturbance)
             pending.append(self.mag.sample(t, dt * self._every_mag, yaw, roll, pitch))
         if step % self._every_gnss == 0:
-            fix = self.gnss.sample(t, dt * self._every_gnss, x, y, yaw, self.scenario.world.gnss_mode_at(t))
+            mode = self.scenario.world.gnss_mode_at(t)
+            fix = self.gnss.sample(t, dt * self._every_gnss, x, y, yaw, mode)
             if fix is not None:
                 pending.append(fix)
+            if self.gnss_heading is not None and (heading := self.gnss_heading.sample(t, yaw, mode)) is not None:
+                pending.append(heading)
         if step % self._every_lidar == 0:
             pending.append(self.lidar.sample(t, dt * self._every_lidar, x, y, yaw))
         if step % self._every_people == 0:
@@ -140,7 +147,7 @@ class SimulatedPlant:
             sensor, stream = "lidar", "obstacles"
         elif isinstance(m, PersonDetections):
             sensor, stream = "people", "people"
-        return f.silenced(sensor, t_s) or f.stream_lost(stream, t_s)
+        return f.silenced(sensor, t_s) or f.stream_lost(stream, t_s) or f.garbled(stream, t_s)
 
     # ------------------------------------------------------------------ truth
 

@@ -204,7 +204,7 @@ def simulate(
     wall0 = time.perf_counter()
     seed = scenario.world.seed if seed is None else seed
     profile = run_profile(scenario, controller, planner, seed)
-    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(6)]
+    streams = [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(7)]
     plant = SimulatedPlant(scenario, streams)
     start = scenario.world.start
     nav = assemble(profile, scenario.mission, start_xy=(start.x_m, start.y_m))

@@ -55,7 +55,7 @@ from forestnav.core.errors import ScenarioError
 from forestnav.core.types import FIX_MODE_NAMES, FixMode, Pose2D
 from forestnav.geo.frames import LocalFrame
 from forestnav.sim import world as W
-from forestnav.sim.sensors import LidarConfig, MagConfig, SensorsConfig
+from forestnav.sim.sensors import GnssHeadingConfig, LidarConfig, MagConfig, SensorsConfig
 from forestnav.sim.tractor import TractorConfig
 
 PHYSICS_RATE_HZ = 100.0  # the simulator's physics step; the control rate must divide it
@@ -106,13 +106,19 @@ class Faults:
     - `link_loss`: the serial cable cut both ways;
     - `silent`: a sensor sends nothing (its connection stays up);
     - `stream_loss`: a device's connection closes and cannot be reopened until the fault ends
-      (`receiver`: the GNSS stream with whatever it carries; in process, its measurements are lost).
+      (`receiver`: the GNSS stream with whatever it carries; in process, its measurements are lost);
+    - `garbage`: a device sends noise instead of messages (a wrong baud rate, a damaged cable); in
+      process, too, its measurements are lost.
     """
 
     mag_disturbance: tuple[TimedFault, ...] = ()
     link_loss: tuple[TimedFault, ...] = ()
     silent: tuple[TimedFault, ...] = ()
     stream_loss: tuple[TimedFault, ...] = ()
+    garbage: tuple[TimedFault, ...] = ()
+
+    def garbled(self, stream: str, t_s: float) -> bool:
+        return any(f.sensor == stream and f.active(t_s) for f in self.garbage)
 
     def silenced(self, sensor: str, t_s: float) -> bool:
         return any(f.sensor == sensor and f.active(t_s) for f in self.silent)
@@ -347,6 +353,7 @@ def _world(data: Mapping[str, Any], src: str, profile: MachineProfile, mission: 
         antenna_left_m=mounts.antenna_left_m,
         lidar=LidarConfig(mount_fwd_m=mounts.lidar.fwd_m),
         mag=mag,
+        gnss_heading=GnssHeadingConfig(offset_rad=mounts.gnss_heading_offset_rad),
     )
     if "sensors" in data:
         sensors = from_mapping(SensorsConfig, data["sensors"], "sensors", src, base=sensors)
@@ -507,6 +514,7 @@ def _faults(value: Any, src: str) -> Faults:
         "link_loss": ["t_s", "duration_s"],
         "silent": ["sensor", "t_s", "duration_s"],
         "stream_loss": ["stream", "t_s", "duration_s"],
+        "garbage": ["stream", "t_s", "duration_s"],
     }
     check_keys(m, list(kinds), "faults", src)
     out: dict[str, tuple[TimedFault, ...]] = {}
