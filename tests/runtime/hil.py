@@ -54,6 +54,7 @@ class HilRun:
         profile_patch: dict[str, Any] | None = None,
         drive_args: tuple[str, ...] = ("--autostart",),
         kill_drive_after_s: float | None = None,
+        kill_signal: int = signal.SIGKILL,
     ) -> None:
         self.name = name
         self.scenario = scenario
@@ -64,6 +65,8 @@ class HilRun:
         self.profile_patch = profile_patch
         self.drive_args = drive_args
         self.kill_drive_after_s = kill_drive_after_s
+        self.kill_signal = kill_signal
+        self.drive_out = ""
         self.sim: subprocess.Popen[str] | None = None
         self.drive: subprocess.Popen[str] | None = None
         self.announce: dict[str, Any] = {}
@@ -103,11 +106,11 @@ class HilRun:
         self.drive_started_s = time.monotonic()
 
     def poll_kill(self) -> None:
-        """SIGKILL drive once it has run `kill_drive_after_s` (no chance to zero anything itself)."""
+        """Signal drive once it has run `kill_drive_after_s` (SIGKILL: no chance to zero anything itself)."""
         if self.kill_drive_after_s is None or self.killed or self.drive is None:
             return
         if time.monotonic() - self.drive_started_s >= self.kill_drive_after_s:
-            self.drive.send_signal(signal.SIGKILL)
+            self.drive.send_signal(self.kill_signal)
             self.killed = True
 
     def drive_done(self) -> bool:
@@ -119,7 +122,8 @@ class HilRun:
         out, err = self.drive.communicate(timeout=timeout_s)
         self.drive_code = self.drive.returncode
         self.drive_err = err
-        if not self.killed and any(ln.startswith("{") for ln in out.splitlines()):
+        self.drive_out = out
+        if any(ln.startswith("{") for ln in out.splitlines()):
             self.drive_summary = last_json(out)
         if linger_s:
             time.sleep(linger_s)

@@ -10,6 +10,7 @@ this machine is shared, and the suite runs six pairs side by side.
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Iterator
 
 import pytest
@@ -37,6 +38,8 @@ def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, HilRun]]
         HilRun("silent_people", SCENARIOS / "hil" / "silent_people.yaml", work, gnss_format="sbp"),
         HilRun("garbage_obstacles", SCENARIOS / "hil" / "garbage_obstacles.yaml", work, gnss_format="nmea"),
         HilRun("killed", SCENARIOS / "hil" / "line.yaml", work, gnss_format="sbp", kill_drive_after_s=15.0),
+        HilRun("dry_run", SCENARIOS / "hil" / "line.yaml", work, gnss_format="sbp", kill_drive_after_s=8.0,
+               kill_signal=signal.SIGINT, drive_args=("--autostart", "--dry-run", "--record", "dry.mcap")),
     ]
     run_all(runs)
     yield {r.name: r for r in runs}
@@ -45,10 +48,13 @@ def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, HilRun]]
 def _completed_safely(r: HilRun) -> None:
     d, s = r.drive_summary, r.sim_summary
     assert d is not None and r.drive_code == 0, r.drive_err
-    assert d["result"] == "done" and d["completed"] is True and d["goals_reached"] == d["goals_total"]
-    assert s["completed"] is True and s["goals_reached"] == s["goals_total"]
-    assert s["collisions"] == 0 and s["unsafe_events"] == 0
-    assert d["link"]["loss_events"] == 0 and d["link"]["acked"] > 0.9 * d["ticks"]
+    brief = {k: d.get(k) for k in ("result", "goals_reached", "goals_total", "stops", "stop_events", "link")}
+    truth = {k: s.get(k) for k in ("completed", "goals_reached", "collisions", "unsafe_events", "ended_by",
+                                   "min_person_distance_m", "distance_m")}
+    assert d["result"] == "done" and d["completed"] is True and d["goals_reached"] == d["goals_total"], brief
+    assert s["completed"] is True and s["goals_reached"] == s["goals_total"], truth
+    assert s["collisions"] == 0 and s["unsafe_events"] == 0, truth
+    assert d["link"]["loss_events"] == 0 and d["link"]["acked"] > 0.9 * d["ticks"], brief
 
 
 @pytest.mark.parametrize("name", ["square_sbp", "square_nmea"])
@@ -83,7 +89,8 @@ def test_closing_the_gnss_stream_stops_within_the_timeout_plus_a_tick_and_the_ru
     _completed_safely(r)
     d = r.drive_summary
     assert d is not None
-    stop = next(e for e in d["stop_events"] if e["stop"] == "stale_gnss")
+    stop = d["stop_events"][0]  # with NMEA the IMU and compass have their own port, which stays up
+    assert stop["stop"] == "stale_gnss"
     assert GNSS_TIMEOUT_S < stop["gnss_age_s"] <= GNSS_TIMEOUT_S + PERIOD_S + JITTER_SLACK_S
     assert d["drivers"]["gnss"]["reopens"] >= 1 and d["drivers"]["gnss"]["errors"] >= 1
     assert r.sim_summary["connections"]["gnss"] >= 2  # drive came back on its own
@@ -127,3 +134,21 @@ def test_a_record_of_the_machine_replays_with_no_differing_tick(hil: dict[str, H
     assert r.drive_summary is not None
     result = replay(r.dir / "drive.mcap")
     assert result.compared == r.drive_summary["ticks"] and result.first_difference is None
+
+
+def test_a_dry_run_opens_no_link_prints_and_records_the_levels_and_ends_cleanly_on_ctrl_c(
+    hil: dict[str, HilRun],
+) -> None:
+    from forestnav.record.reader import read_record
+
+    r = hil["dry_run"]
+    d = r.drive_summary
+    assert r.drive_code == 0 and d is not None and d["result"] == "interrupted" and d["stopped_by"] == "SIGINT"
+    assert d["link"]["dry_run"] is True and d["link"]["nonzero_commands"] > 20
+    printed = [ln for ln in r.drive_out.splitlines() if ln.startswith("dry-run t=")]
+    assert len(printed) >= 2 and any("levels left    0" not in ln for ln in printed)
+    s = r.sim_summary
+    assert s["mcu_frames"] == 0 and s["distance_m"] < 0.01  # nothing reached the microcontroller; nothing moved
+    rec = read_record(r.dir / "dry.mcap")
+    moving = (rec.ticks["cmd_left_level"] != 0) | (rec.ticks["cmd_right_level"] != 0)
+    assert rec.n_ticks == d["ticks"] and int(moving.sum()) == d["link"]["nonzero_commands"]

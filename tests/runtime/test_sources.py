@@ -173,6 +173,40 @@ def test_a_server_that_never_comes_back_fails_the_source_after_lost_after_s(serv
         src.close()
 
 
+def test_a_port_that_accepts_and_closes_at_once_still_counts_as_away_and_fails_the_source() -> None:
+    """A device whose server takes the connection and drops it (sim-machine's lost stream) never sends a byte:
+    the reopens succeed, but the device is away all the same, and lost_after_s ends it."""
+    clock = FakeClock(0.0)
+    lsn = socket.socket()
+    lsn.bind(("127.0.0.1", 0))
+    lsn.listen(8)
+    url = f"tcp://127.0.0.1:{lsn.getsockname()[1]}"
+    stop = threading.Event()
+
+    def slam() -> None:
+        lsn.settimeout(0.05)
+        while not stop.is_set():
+            try:
+                conn, _ = lsn.accept()
+            except TimeoutError:
+                continue
+            conn.close()
+
+    t = threading.Thread(target=slam, daemon=True)
+    t.start()
+    src = started("people", url, clock)
+    try:
+        assert wait_until(lambda: src.reopens >= 3)  # it keeps getting in ...
+        assert not src.failed
+        clock.t_s = LOST_S
+        assert wait_until(lambda: src.failed)  # ... yet nothing ever came: away since the first loss
+    finally:
+        src.close()
+        stop.set()
+        t.join(2.0)
+        lsn.close()
+
+
 def test_a_device_sending_only_garbage_delivers_nothing_and_counts_rejects(server: Server) -> None:
     src = started("people", server.url, FakeClock(5.0))
     try:

@@ -400,6 +400,8 @@ class DriveSession:
         }
         if self._stop_reason:
             out["stopped_by"] = self._stop_reason
+        if self._not_ready and loop.state in (RunState.WAITING, RunState.READY):
+            out["not_ready"] = list(self._not_ready)  # ended before START: what was still missing
         return out
 
 
@@ -413,6 +415,8 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  ticks {s['ticks']}, overruns {s['overruns']}, tick p50 {ms(s['tick_p50_ms'])}, p99 {ms(s['tick_p99_ms'])},"
         f" max {ms(s['tick_max_ms'])}, period jitter p99 {ms(s['period_jitter_p99_ms'])}",
     ]
+    if s.get("not_ready"):
+        lines.append("  not ready: " + "; ".join(s["not_ready"]))
     if s["stops"]:
         lines.append("  stops: " + ", ".join(f"{k} {v}" for k, v in s["stops"].items()))
     for name, c in s["drivers"].items():

@@ -131,6 +131,7 @@ class DeviceSource:
                 continue
             now = self.clock()
             self.bytes_read += len(data)
+            self._lost_since_s = None  # back only once bytes flow: a port that accepts and closes is still away
             try:
                 out = self.parser.feed(data, now)
             except Exception as err:  # a parser must not raise on input; if one does, the device is lost, not the run
@@ -146,6 +147,11 @@ class DeviceSource:
         self._drop()
         if self._lost_since_s is None:
             self._lost_since_s = self.clock()
+        self._check_lost()
+
+    def _check_lost(self) -> None:
+        if self._lost_since_s is not None and self.clock() - self._lost_since_s >= self.lost_after_s:
+            self.failed = True
 
     def _drop(self) -> None:
         src, self._source = self._source, None
@@ -160,14 +166,12 @@ class DeviceSource:
             self._source = self._open(self.url)
         except DriverError as err:
             self.last_error = str(err)
-            if self._lost_since_s is not None and self.clock() - self._lost_since_s >= self.lost_after_s:
-                self.failed = True
+            self._check_lost()
             return
         if self._stop.is_set():  # close() ran while this open was under way: nobody would close it later
             self._drop()
             return
         self.reopens += 1
-        self._lost_since_s = None
         reset = getattr(self.parser, "reset_stream", None)
         if reset is not None:
             reset()  # a half sentence from before the break must not join the first one after it

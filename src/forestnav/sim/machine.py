@@ -229,7 +229,8 @@ class SimulatedMachine:
         self.gnss_format = gnss_format
         streams = [np.random.default_rng(s) for s in np.random.SeedSequence(self.seed).spawn(8)]
         # the serial link is the real one over the pty here, not the in-process model
-        self.plant = SimulatedPlant(scenario.with_world(serial_link=False), streams)
+        world = scenario.with_world(serial_link=False)
+        self.plant = SimulatedPlant(world, streams, imu_on_receiver=gnss_format == "sbp")
         self.profile = run_profile(scenario)
         self.referee = TruthReferee(scenario, self.plant, self.profile)
         self.emulator = FirmwareEmulator()
@@ -290,7 +291,7 @@ class SimulatedMachine:
         plant.tractor.set_levels(self._applied)
         plant.advance()
         t = plant.t_s
-        for server, stream in ((self.gnss, "receiver"), (self.imu, "receiver"), (self.obstacles, "obstacles"),
+        for server, stream in ((self.gnss, "receiver"), (self.imu, "imu"), (self.obstacles, "obstacles"),
                                (self.people, "people")):
             if server is not None:
                 lost = faults.stream_lost(stream, t)
@@ -352,7 +353,7 @@ class SimulatedMachine:
                 people_out += encode_people(m)
         if nmea:
             assert self.imu is not None
-            self.imu.send(self._garble("receiver", t_s, imu_out))
+            self.imu.send(self._garble("imu", t_s, imu_out))
             self.gnss.send(self._garble("receiver", t_s, gnss_out))
         else:
             self.gnss.send(self._garble("receiver", t_s, imu_out + gnss_out))

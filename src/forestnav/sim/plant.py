@@ -31,7 +31,7 @@ class SimulatedPlant:
     """Source + actuator of the simulated loop. `streams`: the run's random generators (0-4 always, 6 for a
     dual-antenna heading; 5 belongs to the compass calibration)."""
 
-    def __init__(self, scenario: Scenario, streams: list[np.random.Generator]) -> None:
+    def __init__(self, scenario: Scenario, streams: list[np.random.Generator], imu_on_receiver: bool = True) -> None:
         w = scenario.world
         s = w.sensors
         frame = scenario.frame
@@ -61,6 +61,7 @@ class SimulatedPlant:
             self.link = SimulatedLink(0.0, lambda t_s: any(f.active(t_s) for f in link_faults),
                                       scenario.profile.link)
         self._faults = w.faults
+        self._imu_on_receiver = imu_on_receiver  # a Duro streams its IMU with its fixes; an NMEA receiver does not
         self._silences = bool(w.faults.silent or w.faults.stream_loss or w.faults.garbage)
         self._terrain = w.terrain
         self._flat = w.terrain.flat
@@ -140,13 +141,15 @@ class SimulatedPlant:
         if isinstance(m, GnssFix | GnssHeading):
             sensor, stream = "gnss", "receiver"
         elif isinstance(m, Imu):
-            sensor, stream = "imu", "receiver"
+            sensor, stream = "imu", "imu"
         elif isinstance(m, MagField):
-            sensor, stream = "mag", "receiver"
+            sensor, stream = "mag", "imu"
         elif isinstance(m, ObstacleBoxes):
             sensor, stream = "lidar", "obstacles"
         elif isinstance(m, PersonDetections):
             sensor, stream = "people", "people"
+        if stream == "imu" and self._imu_on_receiver and (f.stream_lost("receiver", t_s) or f.garbled("receiver", t_s)):
+            return True
         return f.silenced(sensor, t_s) or f.stream_lost(stream, t_s) or f.garbled(stream, t_s)
 
     # ------------------------------------------------------------------ truth

@@ -95,7 +95,7 @@ class TimedFault:
 
 
 SILENT_SENSORS = ("gnss", "imu", "mag", "lidar", "people")
-STREAMS = ("receiver", "obstacles", "people")  # what a simulated machine serves on its own connection
+STREAMS = ("receiver", "imu", "obstacles", "people")  # what a simulated machine serves on its own connection
 
 
 @dataclass(frozen=True)
@@ -105,8 +105,10 @@ class Faults:
     - `mag_disturbance`: an extra field at the magnetometer (a steel mass nearby);
     - `link_loss`: the serial cable cut both ways;
     - `silent`: a sensor sends nothing (its connection stays up);
-    - `stream_loss`: a device's connection closes and cannot be reopened until the fault ends
-      (`receiver`: the GNSS stream with whatever it carries; in process, its measurements are lost);
+    - `stream_loss`: a device's connection closes and cannot be reopened until the fault ends; in
+      process, its measurements are lost. `receiver` is the GNSS stream with what it carries (in
+      process, and on sim-machine's SBP stream, the IMU and magnetometer too, as a Duro's); `imu` is
+      a separate IMU's stream (sim-machine's second port with NMEA; in process, the IMU and compass);
     - `garbage`: a device sends noise instead of messages (a wrong baud rate, a damaged cable); in
       process, too, its measurements are lost.
     """
