@@ -105,7 +105,7 @@ class _Hooks:
             from forestnav.record.sim import SimRecording
             from forestnav.sim.runner import run_profile
 
-            profile = run_profile(scenario, args.controller, args.planner)  # the plugins chosen here go in the record
+            profile = run_profile(scenario, args.controller, args.planner, args.seed)  # the plugins chosen here go in the record
             self.recording = SimRecording(scenario, str(args.record), profile=profile)
         if args.dashboard:
             from forestnav.dashboard.server import Dashboard

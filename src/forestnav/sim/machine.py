@@ -13,8 +13,10 @@ on the machine. A `TruthReferee` scores the run against the truth with the keys 
 tolerance plus `TRUTH_SLACK_M`, since the navigator stops on its estimate).
 
 World faults that concern the interfaces: `stream_loss` closes a port's connections and refuses new
-ones until it ends; `silent` keeps the connection and sends nothing; `link_loss` cuts the serial
-line both ways (the emulator still runs, so its watchdog zeroes the outputs).
+ones until it ends; `silent` keeps the connection and sends nothing; `garbage` sends noise;
+`link_loss` cuts the serial line both ways (the emulator still runs, so its watchdog zeroes the
+outputs). The world's e-stop schedule is not served: on the machine the e-stop is drive's (its
+dashboard's button, and the hardware stop that cuts the drive).
 """
 
 from __future__ import annotations
