@@ -105,7 +105,8 @@ class _Hooks:
             from forestnav.record.sim import SimRecording
             from forestnav.sim.runner import run_profile
 
-            profile = run_profile(scenario, args.controller, args.planner, args.seed)  # the plugins chosen here go in the record
+            # the plugins chosen here, and the compass the seed gives a non-default box, go in the record
+            profile = run_profile(scenario, args.controller, args.planner, args.seed)
             self.recording = SimRecording(scenario, str(args.record), profile=profile)
         if args.dashboard:
             from forestnav.dashboard.server import Dashboard
