@@ -14,9 +14,44 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from forestnav.control.common import distance_to_segment
-from forestnav.core.types import Pose2D, Segment
+from forestnav.core.types import Pose2D, Segment, Twist
 from forestnav.planning.mission import Phase
 from forestnav.safety.supervisor import Action, StopReason
+
+
+def holds_forward(action: Action, cmd: Twist, wanted: Twist) -> bool:
+    """The supervisor refused forward motion this tick while still letting the machine turn."""
+    return action is Action.SLOW and cmd.v_mps == 0.0 and wanted.v_mps != 0.0
+
+
+@dataclass
+class StopCounter:
+    """Counts stops by reason: a new stop, or a stop whose cause changed, counts once."""
+
+    stops: Counter[str] = field(default_factory=Counter)
+    _reason: StopReason | None = None
+
+    def update(self, stopped: StopReason | None) -> bool:
+        """This tick's stop reason (None: not stopped); True when it starts a new stop."""
+        new = stopped is not None and stopped != self._reason
+        if new:
+            assert stopped is not None
+            self.stops[stopped.value] += 1
+        self._reason = stopped
+        return new
+
+
+def cte_summary(cte_m: list[float]) -> dict[str, float | None]:
+    """The cross-track indices of the run contract over the sampled errors (None when nothing was sampled)."""
+    if not cte_m:
+        return {"cte_mean_m": None, "cte_max_m": None, "cte_var_m2": None, "cte_p95_m": None}
+    a = np.asarray(cte_m)
+    return {
+        "cte_mean_m": float(a.mean()),
+        "cte_max_m": float(a.max()),
+        "cte_var_m2": float(a.var()),
+        "cte_p95_m": percentile_linear(a, 95.0),
+    }
 
 
 @dataclass
@@ -29,10 +64,13 @@ class MetricsRecorder:
     min_clearance_m: float = math.inf
     min_person_distance_m: float = math.inf
     unsafe_events: int = 0
-    stops: Counter[str] = field(default_factory=Counter)
+    stop_counter: StopCounter = field(default_factory=StopCounter)
     _in_contact: bool = False
     _last_pose: Pose2D | None = None
-    _stop_reason: StopReason | None = None
+
+    @property
+    def stops(self) -> Counter[str]:
+        return self.stop_counter.stops
 
     def on_tick(
         self,
@@ -59,21 +97,10 @@ class MetricsRecorder:
             self.collisions += 1
         self._in_contact = contact
         self.min_person_distance_m = min(self.min_person_distance_m, person_distance_m)
-        stopped_reason = reason if action is Action.STOP or held else None
-        if stopped_reason is not None and stopped_reason != self._stop_reason:
-            self.stops[stopped_reason.value] += 1  # a new stop, or a stop whose cause changed
-        self._stop_reason = stopped_reason
+        self.stop_counter.update(reason if action is Action.STOP or held else None)
 
     def cte_summary(self) -> dict[str, float | None]:
-        if not self.cte_m:
-            return {"cte_mean_m": None, "cte_max_m": None, "cte_var_m2": None, "cte_p95_m": None}
-        a = np.asarray(self.cte_m)
-        return {
-            "cte_mean_m": float(a.mean()),
-            "cte_max_m": float(a.max()),
-            "cte_var_m2": float(a.var()),
-            "cte_p95_m": percentile_linear(a, 95.0),
-        }
+        return cte_summary(self.cte_m)
 
 
 def percentile_linear(a: np.ndarray, q: float) -> float:

@@ -35,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from forestnav.commands._out import check_out_file
+    from forestnav.core.config import seed_ok
     from forestnav.core.errors import ConfigError
     from forestnav.sim.magcal import write_samples_csv
 
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         from forestnav.sim.magcal import calibration_samples
         from forestnav.sim.scenario import load_scenario
 
-        if args.seed is not None and not 0 <= args.seed < 2**63:
+        if args.seed is not None and not seed_ok(args.seed):
             raise ConfigError(f"--seed must be in [0, 2**63), got {args.seed}")
         sc = load_scenario(args.scenario)
         mag_cfg = sc.world.sensors.mag

@@ -86,6 +86,13 @@ def to_int(value: Any, path: str, source: str) -> int:
     return int(value)
 
 
+SEED_LIMIT = 2**63  # numpy's SeedSequence takes any non-negative integer; a run's seed must also fit an int64
+
+
+def seed_ok(value: int) -> bool:
+    return 0 <= value < SEED_LIMIT
+
+
 def to_str(value: Any, path: str, source: str) -> str:
     if not isinstance(value, str):
         raise ScenarioError(source, path, f"expected a string, got {describe(value)}")

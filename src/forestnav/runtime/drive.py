@@ -28,6 +28,7 @@ from forestnav.config.profile import MachineProfile
 from forestnav.core.errors import ConfigError, ForestnavError
 from forestnav.core.types import FixMode, Measurement
 from forestnav.loop import ControlLoop, MonotonicClock, RunState, run_realtime
+from forestnav.metrics import StopCounter, holds_forward
 from forestnav.navigator import Navigator, Tick
 from forestnav.runtime.actuators import DryRunActuator, LinkActuator
 from forestnav.runtime.sources import DeviceSource, counters_dict
@@ -99,30 +100,29 @@ class _StopLog:
     """Counts stops while RUNNING (as the simulator's summary does) and keeps the first events."""
 
     loop: ControlLoop | None = None
-    stops: Counter[str] = field(default_factory=Counter)
+    counter: StopCounter = field(default_factory=StopCounter)
     events: list[dict[str, Any]] = field(default_factory=list)
-    _reason: str | None = None
+
+    @property
+    def stops(self) -> Counter[str]:
+        return self.counter.stops
 
     def on_measurements(self, t_s: float, measurements: Sequence[Measurement]) -> None:
         pass
 
     def on_tick(self, tick: Tick) -> None:
         assert self.loop is not None
-        running = self.loop.state is RunState.RUNNING
-        held = tick.action is Action.SLOW and tick.cmd.v_mps == 0.0 and tick.wanted.v_mps != 0.0
-        stopped = tick.reason.value if tick.reason is not None and (tick.action is Action.STOP or held) else None
-        if not running:
-            stopped = None
-        if stopped is not None and stopped != self._reason:
-            self.stops[stopped] += 1
-            if len(self.events) < MAX_EVENTS:
-                nav, s, t = self.loop.navigator, tick.state, tick.t_s
-                self.events.append({
-                    "t_s": round(t, 3), "stop": stopped,
-                    "gnss_age_s": _age(t, s.last_fix_t_s), "heading_age_s": _age(t, s.last_heading_t_s),
-                    "obstacles_age_s": _age(t, nav.last_obstacles_t_s), "people_age_s": _age(t, nav.last_people_t_s),
-                })  # fmt: skip
-        self._reason = stopped
+        stopping = tick.action is Action.STOP or holds_forward(tick.action, tick.cmd, tick.wanted)
+        stopped = tick.reason if stopping and self.loop.state is RunState.RUNNING else None
+        if not self.counter.update(stopped) or len(self.events) >= MAX_EVENTS:
+            return
+        assert stopped is not None
+        nav, s, t = self.loop.navigator, tick.state, tick.t_s
+        self.events.append({
+            "t_s": round(t, 3), "stop": stopped.value,
+            "gnss_age_s": _age(t, s.last_fix_t_s), "heading_age_s": _age(t, s.last_heading_t_s),
+            "obstacles_age_s": _age(t, nav.last_obstacles_t_s), "people_age_s": _age(t, nav.last_people_t_s),
+        })  # fmt: skip
 
 
 class _RecordSink:

@@ -44,17 +44,16 @@ from forestnav.core.angles import angle_diff
 from forestnav.core.types import GnssFix, GnssHeading, Imu, MagField, ObstacleBoxes, PersonDetections, Segment
 from forestnav.drivers.detections import encode_boxes, encode_people
 from forestnav.loop import MonotonicClock
-from forestnav.metrics import finite_or_none, percentile_linear
+from forestnav.metrics import cte_summary, finite_or_none
 from forestnav.planning.mission import MissionConfig, arrived
 from forestnav.sim import receiver as rx
-from forestnav.sim.plant import SimulatedPlant
+from forestnav.sim.plant import MOVING_MPS, SimulatedPlant
 from forestnav.sim.runner import run_profile
 from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
 
 TRUTH_SLACK_M = 0.1  # a goal counts when the true pose is this much beyond the mission's tolerance
 STILL_AFTER_LAST_GOAL_S = 10.0  # the run is over once the machine has stood still this long after the last goal
 STILL_MPS, STILL_RADPS = 0.01, 0.01
-MOVING_MPS = 0.05  # the safety invariants count a machine faster than this as moving
 TRACKING_YAW_RAD = math.radians(30.0)  # cross-track error is scored while driving along the line, not turning onto it
 SCORE_EVERY = 5  # physics steps between two truth samples (20 Hz, the control rate's default)
 UTC0_S = 1_780_308_000.0  # 2026-06-01 10:00:00 UTC: the receiver's time at t = 0
@@ -169,9 +168,8 @@ class TruthReferee:
         return len(self.segments)
 
     def update(self, t_s: float) -> None:
-        plant = self.plant
-        pose = plant.pose
-        v, w = plant.tractor.v_mps, plant.tractor.w_radps
+        truth = self.plant.truth(t_s, self.profile.safety.person_stop_radius_m)
+        pose, v, w = truth.pose, truth.v_mps, self.plant.tractor.w_radps
         if self._last is not None:
             self.distance_m += math.hypot(pose.x_m - self._last[0], pose.y_m - self._last[1])
         self._last = (pose.x_m, pose.y_m)
@@ -183,15 +181,12 @@ class TruthReferee:
                     self.done_at_s = t_s
             elif v > MOVING_MPS and abs(angle_diff(pose.yaw_rad, seg.yaw_rad)) < TRACKING_YAW_RAD:
                 self.cte_m.append(distance_to_segment(seg, pose.x_m, pose.y_m))
-        clearance = plant.clearance_m(pose)
-        person = plant.person_distance_m(pose, t_s)
-        self.min_clearance_m = min(self.min_clearance_m, clearance)
-        self.min_person_m = min(self.min_person_m, person)
-        contact = clearance <= 0.0
+        self.min_clearance_m = min(self.min_clearance_m, truth.clearance_m)
+        self.min_person_m = min(self.min_person_m, truth.person_m)
+        contact = truth.clearance_m <= 0.0
         self.collisions += contact and not self._contact
         self._contact = contact
-        radius = self.profile.safety.person_stop_radius_m
-        self.unsafe_events += contact or (person <= radius and abs(v) > MOVING_MPS) or plant.outside_fence(pose)
+        self.unsafe_events += truth.unsafe
         still = abs(v) < STILL_MPS and abs(w) < STILL_RADPS
         if still:
             if self._still_since is None:
@@ -211,11 +206,7 @@ class TruthReferee:
         )
 
     def cte_summary(self) -> dict[str, float | None]:
-        if not self.cte_m:
-            return {"cte_mean_m": None, "cte_max_m": None, "cte_var_m2": None, "cte_p95_m": None}
-        a = np.asarray(self.cte_m)
-        return {"cte_mean_m": float(a.mean()), "cte_max_m": float(a.max()), "cte_var_m2": float(a.var()),
-                "cte_p95_m": percentile_linear(a, 95.0)}
+        return cte_summary(self.cte_m)
 
 
 class SimulatedMachine:

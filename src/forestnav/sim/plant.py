@@ -9,10 +9,22 @@ every sensor due at the new time is sampled.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from forestnav.core.types import LinkHealth, Measurement, Pose2D, TrackLevels
+from forestnav.core.types import (
+    GnssFix,
+    GnssHeading,
+    Imu,
+    LinkHealth,
+    MagField,
+    Measurement,
+    ObstacleBoxes,
+    PersonDetections,
+    Pose2D,
+    TrackLevels,
+)
 from forestnav.safety.supervisor import footprint_corners, point_in_polygon
 from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
 from forestnav.sim.sensors import GnssHeadingModel, GnssModel, ImuModel, LidarModel, MagModel, PeopleSensorModel
@@ -20,6 +32,18 @@ from forestnav.sim.tractor import TractorModel
 from forestnav.sim.world import World
 
 CLEARANCE_HORIZON_M = 50.0  # clearance is reported up to this far; farther obstacles do not matter
+MOVING_MPS = 0.05  # the safety invariants count a machine faster than this as moving
+
+
+@dataclass(frozen=True, slots=True)
+class TruthSample:
+    """The machine as it really is at one instant, with the world's invariants checked."""
+
+    pose: Pose2D
+    v_mps: float
+    clearance_m: float
+    person_m: float  # to the nearest person (inf when there is none)
+    unsafe: bool  # contact, a person inside the stop radius while moving, or outside the geofence
 
 
 def every(rate_hz: float) -> int:
@@ -134,8 +158,6 @@ class SimulatedPlant:
             pending[n0:] = [m for m in pending[n0:] if not self._lost(m, t)]
 
     def _lost(self, m: Measurement, t_s: float) -> bool:
-        from forestnav.core.types import GnssFix, GnssHeading, Imu, MagField, ObstacleBoxes, PersonDetections
-
         f = self._faults
         sensor, stream = "", ""
         if isinstance(m, GnssFix | GnssHeading):
@@ -157,6 +179,19 @@ class SimulatedPlant:
     @property
     def pose(self) -> Pose2D:
         return self.tractor.pose
+
+    def truth(self, t_s: float, person_stop_radius_m: float) -> TruthSample:
+        """The true pose, speed, clearance and nearest person now, and whether an invariant is broken."""
+        pose = self.pose
+        clearance = self.clearance_m(pose)
+        person = self.person_distance_m(pose, t_s)
+        v = self.tractor.v_mps
+        unsafe = (
+            clearance <= 0.0
+            or (person <= person_stop_radius_m and abs(v) > MOVING_MPS)
+            or self.outside_fence(pose)
+        )
+        return TruthSample(pose, v, clearance, person, unsafe)
 
     def clearance_m(self, pose: Pose2D) -> float:
         t = self.scenario.world.tractor

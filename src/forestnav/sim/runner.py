@@ -23,16 +23,15 @@ from forestnav.assembly import assemble
 from forestnav.config.profile import MachineProfile
 from forestnav.core.types import EStop, Measurement, Pose2D, Segment, TrackLevels
 from forestnav.loop import ControlLoop
-from forestnav.metrics import MetricsRecorder, finite_or_none
+from forestnav.metrics import MetricsRecorder, finite_or_none, holds_forward
 from forestnav.navigator import Navigator, Tick
 from forestnav.plugins import load_plugins
 from forestnav.safety.supervisor import Action
 from forestnav.sensing.calibration import MagCalibration
-from forestnav.sim.plant import SimulatedPlant
+from forestnav.sim.plant import SimulatedPlant, every
 from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
 from forestnav.sim.sensors import MagConfig
 
-MOVING_MPS = 0.05  # the safety invariants count a machine faster than this as moving
 NO_LEVELS = TrackLevels(0, 0)
 
 
@@ -145,7 +144,6 @@ class _TruthScorer:
         self.metrics = MetricsRecorder()
         self.trace = Trace()
         self.stop_radius_m = scenario.profile.safety.person_stop_radius_m
-        self.fenced = scenario.mission.geofence is not None
         self._on_tick = on_tick
         self._on_measurements = on_measurements
         self._pressed = False
@@ -158,23 +156,15 @@ class _TruthScorer:
             self._on_measurements(t_s, measurements)
 
     def on_tick(self, tick: Tick) -> None:
-        plant = self.plant
-        pose = plant.pose
-        clearance = plant.clearance_m(pose)
-        person_d = plant.person_distance_m(pose, tick.t_s)
-        v = plant.tractor.v_mps
-        unsafe = (
-            clearance <= 0.0
-            or (person_d <= self.stop_radius_m and abs(v) > MOVING_MPS)
-            or (self._pressed and not (tick.cmd.is_zero and tick.levels == NO_LEVELS))
-            or (self.fenced and plant.outside_fence(pose))
-        )
-        held = tick.action is Action.SLOW and tick.cmd.v_mps == 0.0 and tick.wanted.v_mps != 0.0
+        truth = self.plant.truth(tick.t_s, self.stop_radius_m)
+        pose = truth.pose
+        unsafe = truth.unsafe or (self._pressed and not (tick.cmd.is_zero and tick.levels == NO_LEVELS))
+        held = holds_forward(tick.action, tick.cmd, tick.wanted)
         if tick.action is Action.SLOW and tick.reason is not None:
             self.slow_ticks[tick.reason._value_] += 1
-        self.metrics.on_tick(pose, tick.phase, tick.action, tick.reason, tick.segment, clearance, person_d, unsafe,
-                             held)
-        _trace(self.trace, tick, pose, v)
+        self.metrics.on_tick(pose, tick.phase, tick.action, tick.reason, tick.segment, truth.clearance_m,
+                             truth.person_m, unsafe, held)
+        _trace(self.trace, tick, pose, truth.v_mps)
         if self._on_tick is not None:
             self._on_tick(tick, pose)
 
@@ -217,7 +207,7 @@ def simulate(
         on_loop(loop)
 
     dt_phys = 1.0 / PHYSICS_RATE_HZ
-    per_tick = max(1, round(PHYSICS_RATE_HZ / profile.control_rate_hz))
+    per_tick = every(profile.control_rate_hz)
     max_steps = math.ceil(scenario.world.duration_limit_s * PHYSICS_RATE_HZ)
     metrics = scorer.metrics
     segments = [

@@ -44,6 +44,7 @@ from forestnav.core.config import (
     expect_mapping,
     from_mapping,
     join,
+    seed_ok,
     suggest,
     to_bool,
     to_float,
@@ -120,13 +121,17 @@ class Faults:
     garbage: tuple[TimedFault, ...] = ()
 
     def garbled(self, stream: str, t_s: float) -> bool:
-        return any(f.sensor == stream and f.active(t_s) for f in self.garbage)
+        return _on(self.garbage, stream, t_s)
 
     def silenced(self, sensor: str, t_s: float) -> bool:
-        return any(f.sensor == sensor and f.active(t_s) for f in self.silent)
+        return _on(self.silent, sensor, t_s)
 
     def stream_lost(self, stream: str, t_s: float) -> bool:
-        return any(f.sensor == stream and f.active(t_s) for f in self.stream_loss)
+        return _on(self.stream_loss, stream, t_s)
+
+
+def _on(faults: tuple[TimedFault, ...], name: str, t_s: float) -> bool:
+    return any(f.sensor == name and f.active(t_s) for f in faults)
 
 
 @dataclass(frozen=True)
@@ -365,7 +370,7 @@ def _world(data: Mapping[str, Any], src: str, profile: MachineProfile, mission: 
 
 def _seed(value: Any, path: str, src: str) -> int:
     v = to_int(value, path, src)
-    if not 0 <= v < 2**63:
+    if not seed_ok(v):
         raise ScenarioError(src, path, f"expected a seed in [0, 2**63), got {value}")
     return v
 
