@@ -26,13 +26,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from forestnav.core.config import seed_ok
     from forestnav.core.errors import ConfigError
     from forestnav.sim.machine import run_sim_machine
     from forestnav.sim.scenario import load_scenario
 
-    if args.seed is not None and not 0 <= args.seed < 2**63:
+    if args.seed is not None and not seed_ok(args.seed):
         raise ConfigError(f"--seed must be in [0, 2**63), got {args.seed}")
     scenario = load_scenario(args.scenario)
+    if args.out_dir is not None:  # checked before the pty and the ports open: the documents are drive's way in
+        from forestnav.commands._out import check_out_file
+
+        try:
+            args.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise ConfigError(f"--out-dir {args.out_dir}: cannot create it: {err.strerror or err}") from None
+        for name in ("machine.yaml", "mission.yaml"):
+            check_out_file(args.out_dir / name, "--out-dir")
     summary = run_sim_machine(scenario, args.seed, args.gnss_format, sys.stdout, args.out_dir)
     sys.stdout.write(json.dumps(summary, sort_keys=True) + "\n")
     return 0
