@@ -7,13 +7,15 @@ import gc
 import importlib
 import os
 import pkgutil
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from types import ModuleType
 
 import forestnav.commands as commands_pkg
 from forestnav import __version__
-from forestnav.core.errors import ForestnavError
+from forestnav.core.errors import ForestnavError, Terminated
 
 EXIT_BAD_INPUT = 2
 
@@ -22,7 +24,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports usage errors as one line and exit code 2 (argparse's own code)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        sys.stderr.write(f"forestnav: {self.prog}: {message}\n")
+        # prog is "forestnav" or "forestnav run": the line names the command once
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(EXIT_BAD_INPUT)
 
 
@@ -51,14 +54,34 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+def _on_sigterm() -> object:
+    """SIGTERM (systemd, `kill`, a CI timeout) ends a command as Ctrl-C does: what it recorded is written."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        return None  # someone (a test harness, an embedding program) chose its own handling
+    return signal.signal(signal.SIGTERM, _terminate)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser(argv).parse_args(argv)
+    try:
+        args = build_parser(argv).parse_args(argv)
+    except SystemExit as done:  # a usage error (2, its line written) or --help/--version (0): a code, as below
+        return done.code if isinstance(done.code, int) else 0
+    previous = _on_sigterm()
     try:
         return int(args._run(args))
     except ForestnavError as err:
         sys.stderr.write(f"forestnav: error: {err}\n")
         return EXIT_BAD_INPUT
+    except Terminated:
+        sys.stderr.write("forestnav: terminated\n")
+        return 143  # 128 + SIGTERM, as a shell reports it
     except KeyboardInterrupt:
         sys.stderr.write("forestnav: interrupted\n")
         return 130
@@ -66,6 +89,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)  # type: ignore[arg-type]
 
 
 def entry() -> None:

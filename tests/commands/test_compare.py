@@ -114,7 +114,7 @@ def test_a_small_comparison_prints_the_table_and_json_and_writes_csv_and_plots(
     runs = [r for r in obj["runs"] if r["controller"] == "nonlinear"]
     assert nl["cte_mean_m"]["mean"] == pytest.approx(sum(r["cte_mean_m"] for r in runs) / 2)
     assert 0.0 < nl["cte_mean_m"]["mean"] <= 0.03
-    assert "4/4" in captured.err  # the progress bar reached the end
+    assert captured.err == ""  # no progress bar when stderr is not a terminal
     with (out / "compare.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [r["controller"] for r in rows] == ["nonlinear", "pure_pursuit"]

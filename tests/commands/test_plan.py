@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from forestnav.cli import main
+from forestnav.commands.plan import NO_PATH_EXIT
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "planning"))
 from planning_oracle import grid_graph_distances
@@ -39,10 +40,10 @@ def test_exact_weights_return_the_shortest_path_cost(
     ref = grid_graph_distances(blocked, (0, 0))[59, 69]
     code, out, _ = run_cli(capsys, "plan", "--grid", save(tmp_path, grid), "--start", "0,0", "--goal", "59,69",
                            "--weights", "1,0,0", "--json")  # fmt: skip
-    assert code == 0
     res = json.loads(out.strip().splitlines()[-1])
     assert set(res) >= {"found", "path", "cost", "expansions", "time_ms"}
     assert res["found"] == bool(np.isfinite(ref))
+    assert code == (0 if res["found"] else NO_PATH_EXIT)
     if res["found"]:
         assert res["cost"] == pytest.approx(ref, abs=1e-9)
         assert res["path"][0] == [0, 0] and res["path"][-1] == [59, 69]
@@ -56,9 +57,9 @@ def test_dstar_lite_gives_the_same_cost(tmp_path: Path, capsys: pytest.CaptureFi
     grid[5:25, 15] = 100
     path = save(tmp_path, grid)
     costs = []
-    for planner in ("astar", "dstar_lite"):
+    for planner, weights in (("astar", ["--weights", "1,0,0"]), ("dstar_lite", [])):
         code, out, _ = run_cli(capsys, "plan", "--grid", path, "--start", "15,0", "--goal", "15,29",
-                               "--planner", planner, "--weights", "1,0,0", "--json")  # fmt: skip
+                               "--planner", planner, *weights, "--json")  # fmt: skip
         assert code == 0
         costs.append(json.loads(out)["cost"])
     assert costs[0] == pytest.approx(costs[1])
@@ -77,7 +78,7 @@ def _bad_cases(tmp_path: Path) -> list[tuple[list[str], str]]:
     good[3, 3] = 80
     g = save(tmp_path, good)
     return [
-        (["--grid", str(tmp_path / "missing.npy"), "--start", "0,0", "--goal", "1,1"], "no such grid file"),
+        (["--grid", str(tmp_path / "missing.npy"), "--start", "0,0", "--goal", "1,1"], "file not found"),
         (["--grid", save(tmp_path, good.astype(np.float32), "f.npy"), "--start", "0,0", "--goal", "1,1"], "uint8"),
         (["--grid", save(tmp_path, good[None], "3d.npy"), "--start", "0,0", "--goal", "1,1"], "2-D"),
         (["--grid", save(tmp_path, good[0], "1d.npy"), "--start", "0,0", "--goal", "1,1"], "2-D"),
@@ -94,7 +95,7 @@ def _bad_cases(tmp_path: Path) -> list[tuple[list[str], str]]:
 def test_every_bad_input_exits_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     (tmp_path / "junk.npy").write_bytes(b"not an array")
     cases = [*_bad_cases(tmp_path),
-             (["--grid", str(tmp_path / "junk.npy"), "--start", "0,0", "--goal", "1,1"], "not a readable")]  # fmt: skip
+             (["--grid", str(tmp_path / "junk.npy"), "--start", "0,0", "--goal", "1,1"], "not a .npy")]  # fmt: skip
     for argv, fragment in cases:
         code, out, err = run_cli(capsys, "plan", *argv)
         assert code == 2, argv

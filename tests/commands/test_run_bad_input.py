@@ -134,10 +134,8 @@ def test_unknown_controller_on_cli(capsys: pytest.CaptureFixture[str], tmp_path:
 
 
 def test_bad_cli_argument_is_one_line_exit_2(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["run", write(tmp_path, GOOD), "--seed", "one"])
-    assert exc.value.code == 2
-    assert_one_line(capsys.readouterr().err, "--seed", "invalid int value")
+    assert main(["run", write(tmp_path, GOOD), "--seed", "one"]) == 2
+    assert_one_line(capsys.readouterr().err, "--seed", "a seed is an integer")
 
 
 def test_empty_file(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

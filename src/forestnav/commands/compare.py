@@ -7,11 +7,11 @@ import argparse
 import json
 import re
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 from forestnav.core.errors import ForestnavError
+from forestnav.core.inputs import check_out_dir, count_arg, seed_ok
 
 NAME = "compare"
 HELP = "run several controllers on several seeds of a scenario and tabulate their tracking"
@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override a scenario key, dotted for nested ones (e.g. tractor.terrain_gain=0.7); repeatable",
     )
-    p.add_argument("--jobs", type=int, default=1, help="runs in parallel (processes; default 1)")
+    p.add_argument("--jobs", type=count_arg(1, 64), default=1, help="runs in parallel (processes; default 1)")
     p.add_argument("--out", type=Path, help="directory for compare.csv, indices.png and the trajectory plots")
     p.add_argument("--json", action="store_true", help="print the table as one JSON object on the last line")
 
@@ -51,6 +51,10 @@ def parse_seeds(text: str) -> list[int]:
         b = a if m.group(2) is None else int(m.group(2))
         if b < a:
             raise CompareArgumentError(f"--seeds range {part.strip()!r} runs backwards")
+        if not (seed_ok(a) and seed_ok(b)):
+            raise CompareArgumentError(f"--seeds: a seed is an integer in 0..2**63-1, got {part.strip()!r}")
+        if b - a >= MAX_SEEDS:
+            raise CompareArgumentError(f"--seeds asks for more than {MAX_SEEDS} seeds")
         seeds.extend(range(a, b + 1))
         if len(seeds) > MAX_SEEDS:
             raise CompareArgumentError(f"--seeds asks for more than {MAX_SEEDS} seeds")
@@ -72,7 +76,8 @@ def parse_controllers(text: str, known: list[str]) -> list[str]:
 
 
 def parse_overrides(items: list[str]) -> list[tuple[list[str], Any]]:
-    import yaml
+    from forestnav.config.documents import parse_yaml
+    from forestnav.core.errors import ScenarioError
 
     out = []
     for item in items:
@@ -81,22 +86,21 @@ def parse_overrides(items: list[str]) -> list[tuple[list[str], Any]]:
         if not sep or not all(path):
             raise CompareArgumentError(f"--set expects KEY=VALUE with a dotted KEY, got {item!r}")
         try:
-            out.append((path, yaml.safe_load(value)))
-        except yaml.YAMLError:
+            out.append((path, parse_yaml(value, f"--set {key}")))
+        except ScenarioError:
             raise CompareArgumentError(f"--set {key}: the value {value!r} is not valid YAML") from None
     return out
 
 
 def load_with_overrides(path: str, overrides: list[tuple[list[str], Any]]) -> Any:
     """Load the scenario; with overrides, set them in the parsed YAML and validate the result as usual."""
-    import yaml
-
+    from forestnav.config.documents import dump_yaml, parse_yaml, read_text
     from forestnav.sim.scenario import load_scenario, parse_scenario
 
     scenario = load_scenario(path)  # file and schema problems are reported against the file itself
     if not overrides:
         return scenario
-    data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    data = parse_yaml(read_text(path), path)
     for keys, value in overrides:
         node = data
         for depth, k in enumerate(keys[:-1]):
@@ -107,40 +111,36 @@ def load_with_overrides(path: str, overrides: list[tuple[list[str], Any]]) -> An
                 raise CompareArgumentError(f"--set {'.'.join(keys)}: {'.'.join(keys[: depth + 1])} is not a mapping")
             node = child
         node[keys[-1]] = value
-    return parse_scenario(yaml.safe_dump(data, sort_keys=False), f"{path} (with --set)")
+    return parse_scenario(dump_yaml(data), f"{path} (with --set)")
 
 
 class _Progress:
-    """A one-line progress bar on stderr, redrawn in place."""
+    """A bar over the runs on stderr (a terminal only, and not with --json), labelled with the last run."""
 
-    def __init__(self, total: int, width: int = 28) -> None:
-        self.total = total
-        self.width = width
-        self.t0 = time.perf_counter()
+    def __init__(self, total: int, enabled: bool) -> None:
+        from forestnav.core.progress import Progress
+
+        self.bar = Progress(total, "compare", enabled=enabled, unit="run")
 
     def __call__(self, done: int, total: int, summary: dict[str, Any]) -> None:
-        filled = round(self.width * done / max(total, 1))
-        bar = "#" * filled + "." * (self.width - filled)
-        elapsed = time.perf_counter() - self.t0
-        label = f"{summary['controller']} seed {summary['seed']}"
-        sys.stderr.write(f"\r[{bar}] {done}/{total} {elapsed:5.1f} s  {label:<28}")
+        self.bar.set_to(done)
         if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+            self.bar.close()
 
 
 def run(args: argparse.Namespace) -> int:
     from forestnav.control.base import CONTROLLERS
+    from forestnav.core.progress import wanted
     from forestnav.plugins import load_plugins
     from forestnav.report.compare import aggregate, format_table, run_comparison
 
     load_plugins()
     controllers = parse_controllers(args.controllers, CONTROLLERS.names())
     seeds = parse_seeds(args.seeds)
-    if args.jobs < 1:
-        raise CompareArgumentError(f"--jobs must be at least 1, got {args.jobs}")
     scenario = load_with_overrides(args.scenario, parse_overrides(args.overrides))
-    progress = _Progress(len(controllers) * len(seeds))
+    if args.out is not None:
+        check_out_dir(args.out)  # before the runs, not after them
+    progress = _Progress(len(controllers) * len(seeds), wanted(args.json))
     summaries, kept = run_comparison(
         scenario, controllers, seeds, jobs=args.jobs, keep_traces=args.out is not None, on_done=progress
     )

@@ -8,6 +8,8 @@ import json
 import sys
 from pathlib import Path
 
+from forestnav.core.inputs import count_arg
+
 NAME = "drive"
 HELP = "drive a mission on the machine: its receiver, detection sources and microcontroller, from a machine profile"
 CLEAR_FLAG = "--yes-the-area-is-clear"
@@ -25,7 +27,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record", type=Path, metavar="FILE.mcap", help="record the run to an MCAP file")
     p.add_argument("--dashboard", action="store_true", help="serve the live view with E-STOP, START and PAUSE")
     p.add_argument("--host", default="127.0.0.1", help="with --dashboard: address to bind (default 127.0.0.1)")
-    p.add_argument("--dashboard-port", type=int, default=8765, help="with --dashboard: port (default 8765; 0 = any)")
+    p.add_argument(
+        "--dashboard-port", type=count_arg(0, 65535), default=8765, help="with --dashboard: port (8765; 0 = any)"
+    )
     p.add_argument("--autostart", action="store_true", help="start as soon as every input is ready (no START press)")
     p.add_argument("--dry-run", action="store_true", help="open no link to the microcontroller: print the levels")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
@@ -41,6 +45,10 @@ def run(args: argparse.Namespace) -> int:
     require_clear(args.area_clear, args.dry_run)
     profile = load_profile(args.machine)
     mission = load_mission(args.mission)
+    if args.record is not None:
+        from forestnav.core.inputs import check_out_file
+
+        check_out_file(args.record, "--record")  # before the machine moves, not when the record opens
     overrides = {k: getattr(args, k) for k in ("gnss", "gnss_format", "imu", "port", "obstacles", "people")}
     devices = dataclasses.replace(profile.devices, **{k: v for k, v in overrides.items() if v is not None})
     profile = dataclasses.replace(profile, devices=devices)

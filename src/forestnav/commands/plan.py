@@ -3,7 +3,10 @@
 The grid is a 2-D uint8 array of cell values 0..100 (cells >= 50 blocked, no inflation:
 the array is taken as the configuration space). Cells are (row, col) indices. With
 `--weights 1,0,0` the cost is the exact length of the shortest 8-connected path in cells
-(side steps 1, diagonal steps sqrt(2), no corner cutting).
+(side steps 1, diagonal steps sqrt(2), no corner cutting). D* Lite always plans that exact
+shortest path, so `--weights` is refused with it.
+
+Exit codes: 0 a path was found, 3 no path exists (NO_PATH_EXIT), 2 bad input.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ from forestnav.core.errors import ForestnavError
 NAME = "plan"
 HELP = "plan a path on a saved occupancy grid (.npy) and print it"
 PLANNER_NAMES = ("astar", "dstar_lite")
+NO_PATH_EXIT = 3  # a planner's honest answer, not a usage error: scripts can tell the two apart
+DEFAULT_WEIGHTS = "0.5,8,0.5"
+_NPY_MAGIC = b"\x93NUMPY"
 
 
 class GridFileError(ForestnavError):
@@ -39,10 +45,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--planner", default="astar", choices=PLANNER_NAMES, help="grid planner (default astar)")
     p.add_argument(
         "--weights",
-        default="0.5,8,0.5",
-        help="A* heuristic weights We,Wo,Wl (default the thesis's 0.5,8,0.5; 1,0,0 = exact shortest path)",
+        default=None,
+        help=f"A* heuristic weights We,Wo,Wl (astar only; default the thesis's {DEFAULT_WEIGHTS};"
+        " 1,0,0 = exact shortest path)",
     )
     p.add_argument("--json", action="store_true", help="print the result as one JSON line")
+    p.epilog = f"exit status: 0 path found, {NO_PATH_EXIT} no path, 2 bad input"
 
 
 def parse_cell(text: str, what: str) -> tuple[int, int]:
@@ -69,12 +77,24 @@ def parse_weights(text: str) -> tuple[float, float, float]:
 
 
 def load_grid(path: Path) -> npt.NDArray[np.uint8]:
-    if not path.is_file():
-        raise GridFileError(f"{path}: no such grid file")
+    from forestnav.core.inputs import check_input_file
+
+    check_input_file(path, "--grid")
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(_NPY_MAGIC))
+    except OSError as err:
+        raise GridFileError(f"{path}: cannot read: {err.strerror or err}") from None
+    if head != _NPY_MAGIC:
+        raise GridFileError(f"{path}: not a .npy file (no NumPy header); save the grid with numpy.save(path, grid)")
     try:
         arr = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as err:
-        raise GridFileError(f"{path}: not a readable .npy array ({err})") from None
+    except ValueError as err:
+        if "pickle" in str(err):
+            raise GridFileError(f"{path}: holds Python objects, not a uint8 grid; save a uint8 array") from None
+        raise GridFileError(f"{path}: a damaged .npy file ({err})") from None
+    except (OSError, EOFError) as err:
+        raise GridFileError(f"{path}: a damaged or truncated .npy file ({err})") from None
     if not isinstance(arr, np.ndarray):
         raise GridFileError(f"{path}: holds several arrays, expected one 2-D uint8 array")
     if arr.ndim != 2:
@@ -90,10 +110,14 @@ def run(args: argparse.Namespace) -> int:
     from forestnav.planning.astar import HeuristicWeights, astar, check_cell, warm_up
     from forestnav.planning.dstar_lite import DStarLite
 
+    if args.weights is not None and args.planner != "astar":
+        raise PlanArgumentError(
+            f"--weights applies to astar only: {args.planner} always plans the exact shortest path"
+        )
     grid = load_grid(args.grid)
     start = parse_cell(args.start, "start")
     goal = parse_cell(args.goal, "goal")
-    weights = HeuristicWeights(*parse_weights(args.weights))
+    weights = HeuristicWeights(*parse_weights(args.weights or DEFAULT_WEIGHTS))
     blocked = grid >= 50
     check_cell(blocked, start, "start")
     check_cell(blocked, goal, "goal")
@@ -120,6 +144,7 @@ def run(args: argparse.Namespace) -> int:
             f"{args.planner}: path of {len(result.cells)} cells, cost {result.cost:.6f} cells, "
             f"{result.expansions} expansions, {time_ms:.2f} ms"
         )
+        print("path (row,col): " + " ".join(f"{r},{c}" for r, c in result.cells.tolist()))
     else:
         print(f"{args.planner}: no path from {start} to {goal} ({result.expansions} expansions, {time_ms:.2f} ms)")
-    return 0
+    return 0 if result.found else NO_PATH_EXIT

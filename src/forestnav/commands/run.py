@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from forestnav.core.inputs import count_arg, number_arg, seed_arg
+
 NAME = "run"
 HELP = "run a scenario in the simulator and print its summary"
 
@@ -16,17 +18,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--controller", help="path-tracking controller (overrides the scenario's)")
     p.add_argument("--planner", help="obstacle planner (overrides the scenario's)")
-    p.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
+    p.add_argument("--seed", type=seed_arg, help="random seed, 0..2**63-1 (overrides the scenario's)")
     p.add_argument("--out", type=Path, help="directory for summary.json and trajectory.png")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
     p.add_argument("--record", type=Path, metavar="FILE.mcap", help="record the run to an MCAP file")
     p.add_argument("--dashboard", action="store_true", help="serve a live view of the run in a web page")
     p.add_argument("--realtime", action="store_true", help="with --dashboard: step the simulation in real time")
     p.add_argument(
-        "--speed", type=float, default=None, help="with --dashboard: sim seconds per wall second (4; 0 = unpaced)"
+        "--speed",
+        type=number_arg(0.0, 1e6),
+        default=None,
+        help="with --dashboard: sim seconds per wall second (4; 0 = unpaced)",
     )
     p.add_argument("--host", default="127.0.0.1", help="with --dashboard: address to bind (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8765, help="with --dashboard: port to bind (default 8765; 0 = any)")
+    p.add_argument(
+        "--port", type=count_arg(0, 65535), default=8765, help="with --dashboard: port to bind (default 8765; 0 = any)"
+    )
 
 
 def _check_name(kind: str, name: str | None, known: list[str]) -> None:
@@ -36,9 +43,15 @@ def _check_name(kind: str, name: str | None, known: list[str]) -> None:
         raise UnknownPluginError(kind, name, known)
 
 
+MIN_DRIVEN_M = 0.05  # below this the machine did not drive: its cross-track is shown as n/a
+
+
 def format_summary(s: dict[str, Any]) -> str:
+    driven = s.get("distance_m", 0.0) >= MIN_DRIVEN_M
+
     def cm(v: float | None) -> str:
-        return "n/a" if v is None else f"{100 * v:.1f} cm"
+        # a machine that never moved has no tracking to speak of: 0.0 cm would read as perfect
+        return "n/a" if v is None or not driven else f"{100 * v:.1f} cm"
 
     lines = [
         f"scenario {s['scenario']}: controller {s['controller']}, planner {s['planner']}, seed {s['seed']}",
@@ -51,8 +64,11 @@ def format_summary(s: dict[str, Any]) -> str:
         lines.append(f"  min clearance to obstacles {s['min_clearance_m']:.2f} m")
     if s.get("min_person_distance_m") is not None:
         lines.append(f"  min distance to a person {s['min_person_distance_m']:.2f} m")
+    unsafe = s.get("unsafe_events", 0)
+    lines.append(f"  unsafe events {unsafe}" + (" (ticks moving while it should have stopped)" if unsafe else ""))
     if s["stops"]:
         lines.append("  stops: " + ", ".join(f"{k} {v}" for k, v in s["stops"].items()))
+    lines.extend(f"  note: {n}" for n in s.get("notes") or ())
     if "error" in s:
         lines.append(f"  run failed: {s['error']}")
     return "\n".join(lines)
@@ -60,6 +76,7 @@ def format_summary(s: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     from forestnav.control.base import CONTROLLERS
+    from forestnav.core.inputs import check_out_dir, check_out_file
     from forestnav.planning.base import PLANNERS
     from forestnav.plugins import load_plugins
     from forestnav.sim.runner import RunResult, simulate
@@ -69,6 +86,10 @@ def run(args: argparse.Namespace) -> int:
     _check_name("controller", args.controller, CONTROLLERS.names())
     _check_name("planner", args.planner, PLANNERS.names())
     scenario = load_scenario(args.scenario)
+    if args.out is not None:
+        check_out_dir(args.out)  # before the run: a summary must never be lost to an unwritable folder
+    if args.record is not None:
+        check_out_file(args.record, "--record")
     result: RunResult | None = None
     hooks = _Hooks(args, scenario)
     try:
@@ -97,10 +118,7 @@ class _Hooks:
     def __init__(self, args: argparse.Namespace, scenario: Any) -> None:
         self.recording: Any = None
         self.dashboard: Any = None
-        if args.speed is not None and not args.speed >= 0.0:
-            from forestnav.core.errors import ConfigError
-
-            raise ConfigError(f"--speed must be >= 0, got {args.speed}")
+        self.progress: Any = None
         if args.record is not None:
             from forestnav.record.sim import SimRecording
             from forestnav.sim.runner import run_profile
@@ -120,21 +138,26 @@ class _Hooks:
                 self.close(None, None)
                 raise
             sys.stderr.write(f"dashboard: {self.dashboard.url}\n")
+        elif sys.stdout.isatty() and not args.json:
+            self.progress = _RunProgress(scenario.world.duration_limit_s)
 
     def simulate_kwargs(self) -> dict[str, Any]:
-        rec, dash = self.recording, self.dashboard
-        if rec is None and dash is None:
+        rec, dash, bar = self.recording, self.dashboard, self.progress
+        hooks = [h for h in (rec, dash, bar) if h is not None]
+        if not hooks:
             return {}
-        hooks = [h for h in (rec, dash) if h is not None]
-        kw: dict[str, Any] = {"on_tick": hooks[0].on_tick, "on_measurements": hooks[0].on_measurements}
-        if len(hooks) == 2:
-            kw["on_tick"] = lambda tick, pose: (rec.on_tick(tick, pose), dash.on_tick(tick, pose))
-            kw["on_measurements"] = lambda t, ms: (rec.on_measurements(t, ms), dash.on_measurements(t, ms))
+        ticks = [h.on_tick for h in hooks]
+        meas = [h.on_measurements for h in hooks if hasattr(h, "on_measurements")]
+        kw: dict[str, Any] = {"on_tick": ticks[0] if len(ticks) == 1 else lambda t, pose: [f(t, pose) for f in ticks]}
+        if meas:
+            kw["on_measurements"] = meas[0] if len(meas) == 1 else lambda t, ms: [f(t, ms) for f in meas]
         if dash is not None:
             kw["estop_source"] = dash.estop_source
         return kw
 
     def close(self, summary: dict[str, Any] | None, error: BaseException | None) -> None:
+        if self.progress is not None:
+            self.progress.close()
         try:
             if self.recording is not None:
                 self.recording.close(summary, error)
@@ -155,6 +178,24 @@ class _Hooks:
             pass
         finally:
             self.dashboard.stop()
+
+
+class _RunProgress:
+    """A bar over simulated time (to the duration limit) for a person watching the terminal."""
+
+    def __init__(self, limit_s: float) -> None:
+        from forestnav.core.progress import Progress
+
+        self.bar = Progress(round(limit_s), "run", enabled=True, unit="sim s")
+        self.next_s = 1.0
+
+    def on_tick(self, tick: Any, pose: Any) -> None:
+        if tick.t_s >= self.next_s:  # one redraw per simulated second, not per tick
+            self.bar.set_to(int(tick.t_s))
+            self.next_s = int(tick.t_s) + 1.0
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def _write(result: Any, out: Path) -> None:

@@ -14,33 +14,27 @@ import json
 import sys
 from pathlib import Path
 
+from forestnav.core.inputs import seed_arg
+
 NAME = "sim-machine"
 HELP = "run a scenario's simulated machine in real time behind a pty (microcontroller) and loopback TCP ports"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML file")
-    p.add_argument("--seed", type=int, help="random seed (overrides the scenario's)")
+    p.add_argument("--seed", type=seed_arg, help="random seed, 0..2**63-1 (overrides the scenario's)")
     p.add_argument("--gnss-format", choices=("nmea", "sbp"), default="sbp", help="receiver protocol (default sbp)")
     p.add_argument("--out-dir", type=Path, help="where to write machine.yaml and mission.yaml (default: a temp dir)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from forestnav.core.config import seed_ok
-    from forestnav.core.errors import ConfigError
+    from forestnav.core.inputs import check_out_dir, check_out_file
     from forestnav.sim.machine import run_sim_machine
     from forestnav.sim.scenario import load_scenario
 
-    if args.seed is not None and not seed_ok(args.seed):
-        raise ConfigError(f"--seed must be in [0, 2**63), got {args.seed}")
     scenario = load_scenario(args.scenario)
     if args.out_dir is not None:  # checked before the pty and the ports open: the documents are drive's way in
-        from forestnav.commands._out import check_out_file
-
-        try:
-            args.out_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise ConfigError(f"--out-dir {args.out_dir}: cannot create it: {err.strerror or err}") from None
+        check_out_dir(args.out_dir, "--out-dir")
         for name in ("machine.yaml", "mission.yaml"):
             check_out_file(args.out_dir / name, "--out-dir")
     summary = run_sim_machine(scenario, args.seed, args.gnss_format, sys.stdout, args.out_dir)

@@ -10,6 +10,11 @@
 
 The first line starts where the machine is when the mission starts (the simulator's start pose,
 or the estimate at START on the machine).
+
+Local coordinates are metres east and north of the datum, and every point of a mission or a
+scenario must lie within `LOCAL_EXTENT_M` (50 km) of it: a forestry work area is a few hundred
+metres across, the local frame is a tangent plane, and a point farther out is nearly always a
+mistake (UTM eastings and northings written as local metres, or a missing datum).
 """
 
 from __future__ import annotations
@@ -27,6 +32,30 @@ from forestnav.geo.frames import LocalFrame
 from forestnav.safety.supervisor import point_in_polygon
 
 DEFAULT_DATUM = (40.2033, -8.4103)  # Coimbra, where the thesis's field tests ran
+LOCAL_EXTENT_M = 50_000.0  # the farthest a local point may lie from the datum (see the module's docstring)
+
+
+def check_extent(x_m: float, y_m: float, path: str, src: str) -> tuple[float, float]:
+    """(x, y) once it lies within LOCAL_EXTENT_M of the datum; ScenarioError naming the likely mistake otherwise."""
+    r = math.hypot(x_m, y_m)
+    if r <= LOCAL_EXTENT_M:
+        return x_m, y_m
+    utm_like = 100_000.0 <= abs(x_m) <= 900_000.0 and 1_000.0 <= abs(y_m) <= 10_000_000.0
+    hint = (
+        "it looks like a UTM easting and northing: local coordinates are metres from the datum, so subtract"
+        " the datum's UTM coordinates or give the point as {lat, lon}"
+        if utm_like
+        else "local coordinates are metres east and north of the datum; check the units and the datum"
+    )
+    raise ScenarioError(
+        src, path, f"({x_m:.6g}, {y_m:.6g}) lies {r / 1000:.6g} km from the datum, beyond the"
+        f" {LOCAL_EXTENT_M / 1000:g} km a mission may span: {hint}"
+    )
+
+
+def to_local_point(value: Any, path: str, src: str) -> tuple[float, float]:
+    """A point [x, y] in local metres, within LOCAL_EXTENT_M of the datum."""
+    return check_extent(*to_point(value, path, src), path, src)
 MISSION_KEYS = ["name", "description", "datum", "declination_deg", "declination_rad", "waypoints", "geofence"]
 
 
@@ -132,9 +161,9 @@ def waypoints(value: Any, frame: LocalFrame, has_datum: bool, src: str) -> tuple
         if isinstance(w, Mapping):
             if not has_datum:
                 raise ScenarioError(src, path, "a {lat, lon} waypoint needs a 'datum' for the local frame")
-            out.append(frame.to_local(*latlon(w, path, src)))
+            out.append(check_extent(*frame.to_local(*latlon(w, path, src)), path, src))
         elif isinstance(w, list):
-            out.append(to_point(w, path, src))
+            out.append(to_local_point(w, path, src))
         else:
             raise ScenarioError(src, path, "expected [x, y] in local metres or {lat: deg, lon: deg}")
     return tuple(out)
@@ -144,7 +173,7 @@ def geofence(value: Any, src: str) -> tuple[tuple[float, float], ...]:
     pts = expect_list(value, "geofence", src)
     if len(pts) < 3:
         raise ScenarioError(src, "geofence", f"a work-area polygon needs at least 3 points [x, y], got {len(pts)}")
-    poly = tuple(to_point(p, join("geofence", i), src) for i, p in enumerate(pts))
+    poly = tuple(to_local_point(p, join("geofence", i), src) for i, p in enumerate(pts))
     area2 = sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(poly, poly[1:] + poly[:1], strict=True))
     if abs(area2) < 1e-9:
         raise ScenarioError(src, "geofence", "the polygon has no area")

@@ -16,6 +16,8 @@ from collections.abc import Mapping
 from typing import Any, TypeVar
 
 from forestnav.core.errors import ConfigError, ScenarioError
+from forestnav.core.inputs import SEED_LIMIT as SEED_LIMIT
+from forestnav.core.inputs import seed_ok as seed_ok
 
 T = TypeVar("T")
 
@@ -72,7 +74,10 @@ def describe(value: Any) -> str:
 def to_float(value: Any, path: str, source: str, *, minimum: float | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ScenarioError(source, path, f"expected a number, got {describe(value)}")
-    out = float(value)
+    try:
+        out = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        raise ScenarioError(source, path, "expected a finite number, got an integer too large for one") from None
     if not math.isfinite(out):
         raise ScenarioError(source, path, f"expected a finite number, got {value}")
     if minimum is not None and out < minimum:
@@ -84,13 +89,6 @@ def to_int(value: Any, path: str, source: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ScenarioError(source, path, f"expected an integer, got {describe(value)}")
     return int(value)
-
-
-SEED_LIMIT = 2**63  # numpy's SeedSequence takes any non-negative integer; a run's seed must also fit an int64
-
-
-def seed_ok(value: int) -> bool:
-    return 0 <= value < SEED_LIMIT
 
 
 def to_str(value: Any, path: str, source: str) -> str:

@@ -50,3 +50,7 @@ class DriverError(ForestnavError):
 
 class LinkError(ForestnavError):
     """The serial link to the microcontroller failed."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every command finishes its files the same way for both."""

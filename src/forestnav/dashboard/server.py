@@ -71,6 +71,30 @@ def needs_token(host: str) -> bool:
         return True
 
 
+WILDCARD_HOSTS = ("0.0.0.0", "::", "")
+
+
+def reachable_hosts(host: str) -> list[str]:
+    """Addresses a browser can use for a server bound to `host`: the host's own addresses for a wildcard.
+
+    "http://0.0.0.0:8765/" opens nothing on another machine, so a wildcard bind lists this machine's
+    interface addresses (from its host name, and the one the default route leaves by), loopback last.
+    """
+    if host not in WILDCARD_HOSTS:
+        return [host]
+    import socket
+
+    found: list[str] = []
+    with contextlib.suppress(OSError):
+        for info in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET):
+            found.append(str(info[4][0]))
+    with contextlib.suppress(OSError), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.connect(("192.0.2.1", 9))  # a UDP connect sends nothing: it only picks the outbound interface
+        found.append(str(s.getsockname()[0]))
+    outside = [a for a in dict.fromkeys(found) if not a.startswith("127.") and a != "0.0.0.0"]
+    return [*outside, "127.0.0.1"]
+
+
 class EStopLatch:
     """The operator's button as the runner sees it: pressed until reset; reset held for RESET_HOLD_S of sim time."""
 
@@ -167,8 +191,13 @@ class Dashboard:
     # ------------------------------------------------------------------ lifecycle
     @property
     def url(self) -> str:
-        host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
+        """The page's address; bound to all interfaces, the addresses another machine can reach it at."""
+        return " ".join(self.urls)
+
+    @property
+    def urls(self) -> list[str]:
+        query = f"?token={self.token}" if self.token else ""
+        return [f"http://{f'[{h}]' if ':' in h else h}:{self.port}/{query}" for h in reachable_hosts(self.host)]
 
     def start(self, timeout_s: float = 10.0) -> None:
         self._thread = threading.Thread(target=self._serve_thread, name="forestnav-dashboard", daemon=True)

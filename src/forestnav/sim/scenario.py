@@ -28,7 +28,14 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.config.documents import load_mapping, parse_mapping, read_text, resolve
-from forestnav.config.mission import MISSION_KEYS, MissionPlan, load_mission, mission_from_mapping
+from forestnav.config.mission import (
+    MISSION_KEYS,
+    MissionPlan,
+    check_extent,
+    load_mission,
+    mission_from_mapping,
+    to_local_point,
+)
 from forestnav.config.profile import (
     PROFILE_KEYS,
     MachineGeometry,
@@ -49,7 +56,6 @@ from forestnav.core.config import (
     to_bool,
     to_float,
     to_int,
-    to_point,
     to_str,
 )
 from forestnav.core.errors import ScenarioError
@@ -60,6 +66,7 @@ from forestnav.sim.sensors import GnssHeadingConfig, LidarConfig, MagConfig, Sen
 from forestnav.sim.tractor import TractorConfig
 
 PHYSICS_RATE_HZ = 100.0  # the simulator's physics step; the control rate must divide it
+MAX_DURATION_S = 86_400.0  # a simulated day: longer is a typo, and its record would fill the disk
 
 
 @dataclass(frozen=True)
@@ -242,7 +249,29 @@ def _build(data: Mapping[str, Any], src: str) -> Scenario:
             src, "control_rate_hz", f"the simulator steps its physics at {PHYSICS_RATE_HZ:g} Hz: the control rate must"
             f" divide it (1, 2, 4, 5, 10, 20, 25, 50 or 100 Hz), got {profile.control_rate_hz:g}"
         )
+    _check_start(world, mission, src)
     return Scenario(name=name, profile=profile, mission=mission, world=world, source=src, description=description)
+
+
+def _check_start(world: WorldConfig, mission: MissionPlan, src: str) -> None:
+    """Refuse a start that is already unsafe: in contact with an obstacle, or outside the work area."""
+    from forestnav.safety.supervisor import footprint_corners, point_in_polygon
+
+    s, t = world.start, world.tractor
+    where = f"({s.x_m:.2f}, {s.y_m:.2f}) m"
+    for i, ob in enumerate(world.obstacles):
+        if W.World([ob], []).clearance(s.x_m, s.y_m, s.yaw_rad, t.length_m, t.width_m, 1.0) <= 0.0:
+            raise ScenarioError(
+                src, "start", f"the machine's footprint at {where} touches obstacles[{i}]: it would start in a"
+                " collision; move the start or the obstacle"
+            )
+    if mission.geofence is not None:
+        corners = footprint_corners(s.x_m, s.y_m, s.yaw_rad, 0.5 * t.length_m, 0.5 * t.width_m)
+        if not all(point_in_polygon(x, y, mission.geofence) for x, y in corners):
+            raise ScenarioError(
+                src, "start", f"the machine's footprint at {where} is not inside the geofence: the safety"
+                " supervisor would never let it move; move the start or widen the geofence"
+            )
 
 
 def _profile(data: Mapping[str, Any], src: str) -> MachineProfile:
@@ -324,6 +353,11 @@ def _world(data: Mapping[str, Any], src: str, profile: MachineProfile, mission: 
         kw["seed"] = _seed(data["seed"], "seed", src)
     if "duration_limit_s" in data:
         kw["duration_limit_s"] = _positive(data["duration_limit_s"], "duration_limit_s", src)
+        if kw["duration_limit_s"] > MAX_DURATION_S:
+            raise ScenarioError(
+                src, "duration_limit_s", f"expected at most {MAX_DURATION_S:g} s (a day of work), got"
+                f" {kw['duration_limit_s']:g}; split a longer job into missions"
+            )
     kw["start"] = _start(data["start"], src)
     kw["obstacles"] = tuple(
         _obstacle(o, join("obstacles", i), src)
@@ -395,7 +429,8 @@ def _start(value: Any, src: str) -> Pose2D:
         yaw = math.radians(to_float(m["yaw_deg"], "start.yaw_deg", src))
     elif "yaw_rad" in m:
         yaw = to_float(m["yaw_rad"], "start.yaw_rad", src)
-    return Pose2D(to_float(m["x"], "start.x", src), to_float(m["y"], "start.y", src), math.remainder(yaw, 2 * math.pi))
+    x, y = check_extent(to_float(m["x"], "start.x", src), to_float(m["y"], "start.y", src), "start", src)
+    return Pose2D(x, y, math.remainder(yaw, 2 * math.pi))
 
 
 _SHAPE_KEYS = {
@@ -423,7 +458,7 @@ def _obstacle(value: Any, path: str, src: str) -> W.Obstacle:
             raise ScenarioError(src, join(path, k), f"required key is missing for a {shape}")
     if shape == "circle":
         r = _positive(m["radius"], join(path, "radius"), src)
-        return W.circle(to_float(m["x"], join(path, "x"), src), to_float(m["y"], join(path, "y"), src), r)
+        return W.circle(*_centre(m, path, src), r)
     if shape == "box":
         yaw = 0.0
         if "yaw_deg" in m:
@@ -431,8 +466,7 @@ def _obstacle(value: Any, path: str, src: str) -> W.Obstacle:
         elif "yaw_rad" in m:
             yaw = to_float(m["yaw_rad"], join(path, "yaw_rad"), src)
         return W.box(
-            to_float(m["x"], join(path, "x"), src),
-            to_float(m["y"], join(path, "y"), src),
+            *_centre(m, path, src),
             _positive(m["length"], join(path, "length"), src),
             _positive(m["width"], join(path, "width"), src),
             yaw,
@@ -440,11 +474,15 @@ def _obstacle(value: Any, path: str, src: str) -> W.Obstacle:
     pts = expect_list(m["points"], join(path, "points"), src)
     if len(pts) < 3:
         raise ScenarioError(src, join(path, "points"), f"a polygon needs at least 3 points, got {len(pts)}")
-    points = [to_point(p, join(join(path, "points"), j), src) for j, p in enumerate(pts)]
+    points = [to_local_point(p, join(join(path, "points"), j), src) for j, p in enumerate(pts)]
     try:
         return W.polygon(points)
     except ValueError as err:
         raise ScenarioError(src, join(path, "points"), str(err)) from None
+
+
+def _centre(m: Mapping[str, Any], path: str, src: str) -> tuple[float, float]:
+    return check_extent(to_float(m["x"], join(path, "x"), src), to_float(m["y"], join(path, "y"), src), path, src)
 
 
 def _did_you_mean(word: str, known: list[str]) -> str:
@@ -461,7 +499,7 @@ def _person(value: Any, path: str, src: str) -> W.Person:
     if not pts:
         raise ScenarioError(src, join(path, "path"), "needs at least one point")
     return W.Person(
-        path=tuple(to_point(p, join(join(path, "path"), j), src) for j, p in enumerate(pts)),
+        path=tuple(to_local_point(p, join(join(path, "path"), j), src) for j, p in enumerate(pts)),
         speed_mps=to_float(m.get("speed_mps", 1.0), join(path, "speed_mps"), src, minimum=0.0),
         loop=to_bool(m.get("loop", False), join(path, "loop"), src),
         start_s=to_float(m.get("start_s", 0.0), join(path, "start_s"), src, minimum=0.0),
