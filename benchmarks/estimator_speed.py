@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from forestnav.assembly import build_estimator
+from forestnav.core.progress import track, wanted
 from forestnav.core.types import Measurement, Twist
 from forestnav.navigator import Navigator
 from forestnav.sim import runner
@@ -51,7 +52,7 @@ def record(scenario: Scenario) -> list[Call]:
 
 
 def time_per_tick_us(
-    makers: dict[str, Callable[[], Any]], calls: list[Call], repeat: int
+    makers: dict[str, Callable[[], Any]], calls: list[Call], repeat: int, *, progress: bool = False
 ) -> tuple[dict[str, float], dict[str, float]]:
     """Best-of-``repeat`` mean µs per update() for each estimator: (wall clock, thread CPU time).
 
@@ -61,7 +62,7 @@ def time_per_tick_us(
     """
     wall = dict.fromkeys(makers, float("inf"))
     cpu = dict.fromkeys(makers, float("inf"))
-    for _ in range(repeat):
+    for _ in track(range(repeat), "rounds", enabled=progress):
         for name, make in makers.items():
             est = make()
             c0, t0 = time.thread_time(), time.perf_counter()
@@ -102,7 +103,7 @@ def main() -> int:
     }
     if not args.no_reference and REFERENCE.exists():
         makers["ekf_reference"] = load_reference(scenario)
-    us, cpu = time_per_tick_us(makers, calls, args.repeat)
+    us, cpu = time_per_tick_us(makers, calls, args.repeat, progress=wanted())  # a bar on a terminal's stderr
     out: dict[str, Any] = {
         "scenario": args.scenario,
         "ticks": len(calls),

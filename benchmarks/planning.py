@@ -42,6 +42,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from forestnav.core.errors import ForestnavError
+from forestnav.core.progress import Progress, track, wanted
 from forestnav.core.types import ObstacleBox, Pose2D, Segment
 from forestnav.mapping.grid import OccupancyGrid
 from forestnav.planning.astar import EXACT_WEIGHTS, AStarPlanner, astar, is_valid_path, warm_up
@@ -69,10 +70,11 @@ def dijkstra_cost(blocked: npt.NDArray[np.bool_], start: tuple[int, int], goal: 
 
 
 # --------------------------------------------------------------------------- (a) thesis study
-def thesis_study(rng: np.random.Generator, n: int, out_dir: Path | None) -> dict[str, Any]:
+def thesis_study(rng: np.random.Generator, n: int, out_dir: Path | None, *, progress: bool = False) -> dict[str, Any]:
     rows: list[dict[str, float]] = []
     planner = AStarPlanner()
     failures = 0
+    bar = Progress(n, "(a) thesis study", enabled=progress, unit="scenario")  # stderr, on a terminal only
     while len(rows) + failures < n:
         grid = OccupancyGrid()
         n_obs = int(rng.integers(1, 41))
@@ -94,10 +96,13 @@ def thesis_study(rng: np.random.Generator, n: int, out_dir: Path | None) -> dict
             path = planner.plan(s, seg, grid)
         except ForestnavError:
             failures += 1
+            bar.update()
             continue
         ms = 1e3 * (time.perf_counter() - t0)
         length = float(np.sum(np.hypot(*np.diff(np.asarray(path), axis=0).T)))
         rows.append({"time_ms": ms, "path_m": length, "reference_m": seg.length_m, "obstacles": n_obs})
+        bar.update()
+    bar.close()
     times = np.array([r["time_ms"] for r in rows])
     plots = _thesis_plots(rows, out_dir) if out_dir is not None else []
     return {
@@ -178,7 +183,7 @@ def _time_ms(fn: Callable[[], Any]) -> tuple[float, Any]:
     return 1e3 * (time.perf_counter() - t0), out
 
 
-def head_to_head(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, Any]:
+def head_to_head(grids: list[npt.NDArray[np.bool_]], repeats: int, *, progress: bool = False) -> dict[str, Any]:
     """forestnav astar (1, 0, 0) against pyastar2d and scikit-image on the same grids, interleaved.
 
     Each peer gets its grid in its own input form, built before the clock starts (forestnav: the
@@ -220,7 +225,7 @@ def head_to_head(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, 
     names = list(peers)
     per_grid: dict[str, list[float]] = {k: [] for k in names}
     exact, exp = 0, []
-    for m in grids:
+    for m in track(grids, "(b) head to head", enabled=progress):
         calls = {k: make(m) for k, make in peers.items()}
         for k in names:
             calls[k]()  # warm-up, untimed
@@ -314,7 +319,7 @@ def _summary(upd: list[float], fresh: list[float], speedups: list[float]) -> dic
     }
 
 
-def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, Any]:
+def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int, *, progress: bool = False) -> dict[str, Any]:
     """One new 3 x 3 obstacle on the current path, after the tractor has moved MOVED_CELLS along it.
 
     For each grid the first path is planned by D* Lite from the corner (untimed). Per placement (see
@@ -340,6 +345,7 @@ def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, An
     for m in grids:
         planned = DStarLite(m, (0, 0), goal)
         plans.append((planned, planned.plan()))
+    bar = Progress(len(PLACEMENTS) * len(grids), "(c) replanning", enabled=progress, unit="case")
     for label, where in PLACEMENTS.items():
         upd, fresh, speedups, ahead = [], [], [], []
         agree = valid = 0
@@ -373,6 +379,7 @@ def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, An
                 agree += 1
             if not res.found or is_valid_path(m2, res.cells):
                 valid += 1
+            bar.update()
         beyond = not isinstance(where, int) or where > LIDAR_RANGE_CELLS
         where_txt = f"{where} cells ahead" if isinstance(where, int) else f"{where:.0%} of the way to the goal"
         out["placements"][label] = {
@@ -392,6 +399,7 @@ def replanning(grids: list[npt.NDArray[np.bool_]], repeats: int) -> dict[str, An
         for key in ("all",) if beyond else ("within", "all"):
             for pool, vals in zip(pools[key], (upd, fresh, speedups), strict=True):
                 pool.extend(vals)
+    bar.close()
     out["within_lidar_range"] = _summary(*pools["within"])
     out["overall"] = _summary(*pools["all"])
     return out
@@ -411,10 +419,11 @@ def main(argv: list[str] | None = None) -> int:
     warm_up()
     warm_ms = 1e3 * (time.perf_counter() - t0)
     result: dict[str, Any] = {"warm_up_ms": warm_ms}
-    result["thesis_study"] = thesis_study(rng, args.scenarios, args.out)
+    bars = wanted(args.json)  # on stderr, and only on a terminal: stdout's JSON is unchanged
+    result["thesis_study"] = thesis_study(rng, args.scenarios, args.out, progress=bars)
     grids = random_grids(rng, args.grids)
-    result["head_to_head"] = head_to_head(grids, args.repeats)
-    result["replanning"] = replanning(grids, args.repeats)
+    result["head_to_head"] = head_to_head(grids, args.repeats, progress=bars)
+    result["replanning"] = replanning(grids, args.repeats, progress=bars)
     if not args.json:
         h = result["head_to_head"]
         a = result["thesis_study"]

@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from forestnav.core.progress import Progress, wanted
 from forestnav.record.sim import SimRecording
 from forestnav.sim.runner import simulate
 from forestnav.sim.scenario import load_scenario
@@ -45,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     cpu_plain: list[float] = []
     cpu_recorded: list[float] = []
     sizes: list[int] = []
-    with tempfile.TemporaryDirectory() as tmp:
+    bar = Progress(args.repeats, "plain + recorded", enabled=wanted())  # stderr on a terminal only
+    with tempfile.TemporaryDirectory() as tmp, bar:
         for k in range(args.repeats):
             t0, c0 = time.perf_counter(), _cpu()
             simulate(scenario, seed=args.seed)
@@ -62,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
             recorded.append(time.perf_counter() - t0)
             cpu_recorded.append(_cpu() - c0)
             sizes.append(path.stat().st_size)
+            bar.update()
     out = {
         "scenario": scenario.name,
         "repeats": args.repeats,

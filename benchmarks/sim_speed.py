@@ -19,6 +19,8 @@ import sys
 import time
 from pathlib import Path
 
+from forestnav.core.progress import track, wanted
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -31,7 +33,7 @@ def main() -> int:
     exe = Path(sys.executable).with_name("forestnav")
     ratios, walls, in_process = [], [], []
     sim_time = 0.0
-    for _ in range(args.repeat):
+    for _ in track(range(args.repeat), "forestnav run", enabled=wanted()):  # a bar on a terminal's stderr only
         t0 = time.perf_counter()
         out = subprocess.run([str(exe), "run", args.scenario, "--json"], check=True, capture_output=True, text=True)
         wall = time.perf_counter() - t0

@@ -7,7 +7,7 @@ as an input of the next tick, and hands the Tick to the sinks. It holds no threa
 clock: the simulator calls it on simulated time, `run_realtime` on a monotonic clock, a ROS timer
 on ROS time.
 
-Runtime states (DESIGN.md): BOOT -> WAITING -> READY -> RUNNING <-> PAUSED -> DONE, FAULT from any.
+Runtime states: BOOT -> WAITING -> READY -> RUNNING <-> PAUSED -> DONE, FAULT from any.
 Only RUNNING sends non-zero levels; every other state still steps the navigator (estimation, map,
 safety, records) and sends zeros, so the microcontroller's watchdog stays fed. Every transition
 has a reason, kept in `transitions`.

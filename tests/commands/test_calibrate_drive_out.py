@@ -51,9 +51,9 @@ def ramps(monkeypatch: pytest.MonkeyPatch) -> list[object]:
     started: list[object] = []
     real = cd.calibrate_drive
 
-    def record(backend: object, cfg: object) -> object:
+    def record(backend: object, cfg: object, **kwargs: object) -> object:
         started.append(backend)
-        return real(backend, cfg)  # type: ignore[arg-type]
+        return real(backend, cfg, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(cd, "calibrate_drive", record)
     return started

@@ -60,10 +60,10 @@ def test_text_output_and_the_ellipsoid_method(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize(
     ("content", "message"),
     [
-        (None, "no such file"),
+        (None, "file not found"),
         ("mx,my\n1,2\n", "missing column 'mz'"),
-        ("mx,my,mz\n1,2,3\n4,nan,6\n", "row 3: column my: NaN"),
-        ("mx,my,mz\n1,2,3\n4,abc,6\n", "row 3: column my: not a number"),
+        ("mx,my,mz\n1,2,3\n4,nan,6\n", "line 3: column my: NaN"),
+        ("mx,my,mz\n1,2,3\n4,abc,6\n", "line 3: column my: not a number"),
         ("mx,my,mz\n" + "1,2,3\n" * 5, "too few points: 5"),
         ("mx,my,mz\n" + "".join(f"{math.cos(k)},{math.sin(k)},0.5\n" for k in range(40)), "coplanar"),
     ],
@@ -77,3 +77,53 @@ def test_bad_input_prints_one_line_and_exits_2(tmp_path: Path, capsys, content: 
     assert len(err) == 1
     assert message in err[0]
     assert "bad.csv" in err[0]
+
+
+@pytest.mark.parametrize(("scale", "unit"), [(0.01, "gauss"), (10.0, "milligauss")])
+def test_a_field_norm_the_earth_cannot_have_is_one_warning_line_and_exit_0(
+    tmp_path: Path, capsys, scale: float, unit: str
+) -> None:
+    rng = np.random.default_rng(3)
+    csv = tmp_path / "mag.csv"
+    write_csv(csv, rng, tilt_deg=90.0)
+    rows = [line.split(",") for line in csv.read_text().splitlines()]
+    csv.write_text(
+        "\n".join(
+            [",".join(rows[0])]
+            + [",".join([r[0], *(repr(float(v) * scale) for v in r[1:4]), *r[4:]]) for r in rows[1:]]
+        )
+        + "\n"
+    )
+    assert main(["calibrate-mag", str(csv), "--json"]) == 0
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"forestnav: warning: {csv}: "), err
+    # the volume-preserving norm of SOFT-distorted 45 uT samples is 45 det(SOFT)^(1/3) = 45.4 uT
+    norm_ut = F_UT * float(np.linalg.det(SOFT)) ** (1 / 3)
+    assert norm_ut == pytest.approx(45.4, abs=0.05)
+    assert lines[0].endswith(
+        f"the samples' field norm {norm_ut * scale:.3g} uT is implausible for the Earth's field (~22-67 uT):"
+        f" were the samples in {unit}? (1 {unit} = {1 / scale:g} uT would give {norm_ut:.3g} uT)"
+    )
+    assert json.loads(out)["field_norm_ut"] == pytest.approx(norm_ut * scale, rel=1e-3)
+
+
+def test_earth_like_samples_get_no_warning_and_a_wrong_field_ut_does(tmp_path: Path, capsys) -> None:
+    csv = tmp_path / "mag.csv"
+    write_csv(csv, np.random.default_rng(4), tilt_deg=90.0)
+    assert main(["calibrate-mag", str(csv)]) == 0
+    assert capsys.readouterr().err == ""
+    assert main(["calibrate-mag", str(csv), "--field-ut", "450", "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert err.strip().splitlines() == [
+        f"forestnav: warning: {csv}: --field-ut 450 uT is implausible for the Earth's field (~22-67 uT):"
+        " was it given in milligauss? (1 milligauss = 0.1 uT would give 45 uT)"
+    ]
+    assert json.loads(out)["field_norm_ut"] == pytest.approx(450.0)
+
+
+def test_line_numbers_count_comments_and_blank_lines(tmp_path: Path, capsys) -> None:
+    csv = tmp_path / "bad.csv"
+    csv.write_text("# logged on the tractor\nmx,my,mz\n\n1,2,3\n# a pause\n4,5,x\n")
+    assert main(["calibrate-mag", str(csv)]) == 2
+    assert capsys.readouterr().err.strip() == f"forestnav: error: {csv}: line 6: column mz: not a number: 'x'"

@@ -11,8 +11,10 @@ from scipy.spatial.transform import Rotation
 from forestnav.core.errors import CalibrationError
 from forestnav.sensing.calibration import (
     calibrate,
+    field_norm_warning,
     load_mag_calibration,
     mirror_points,
+    sample_field_norm_ut,
     save_mag_calibration,
     sphere_coverage,
 )
@@ -151,5 +153,119 @@ def test_loading_a_broken_params_file_names_the_file(tmp_path) -> None:
     path.write_text("magnetometer: {hard_iron: [1, 2]}\n")
     with pytest.raises(CalibrationError, match=r"params.yaml: missing key magnetometer.soft_iron"):
         load_mag_calibration(path)
-    with pytest.raises(CalibrationError, match="cannot read"):
+    with pytest.raises(CalibrationError, match=r"absent\.yaml: file not found"):
         load_mag_calibration(tmp_path / "absent.yaml")
+
+
+# ---------------------------------------------------------------------------- implausible input, numerical failure
+
+
+def test_samples_far_beyond_any_magnetometer_are_refused_naming_the_row() -> None:
+    pts = full_sphere(np.random.default_rng(9), n=200)
+    pts[17] = [1e201, -2e201, 3e200]
+    with pytest.raises(CalibrationError, match=r"log.csv: row 17: a component of 2e\+201 uT is not a magnetometer"):
+        calibrate(pts, source="log.csv")
+    with pytest.raises(CalibrationError, match="nanotesla"):
+        calibrate(full_sphere(np.random.default_rng(9), n=200) * 1000.0)  # 48 uT read as 48000 nT
+
+
+@pytest.mark.parametrize("field_ut", [-5.0, 0.0, math.nan, math.inf, 1e5])
+def test_a_field_norm_that_is_not_a_finite_positive_microtesla_value_is_refused(field_ut: float) -> None:
+    with pytest.raises(CalibrationError, match=r"log.csv: the field norm must be a finite number in \(0, 10000\] uT"):
+        calibrate(full_sphere(np.random.default_rng(10), n=200), field_norm_ut=field_ut, source="log.csv")
+
+
+def test_a_scipy_failure_in_the_fit_is_a_calibration_error_naming_the_source(monkeypatch: pytest.MonkeyPatch) -> None:
+    import scipy.optimize
+
+    def fail(*_: object, **__: object) -> None:
+        raise ValueError("`x0` is infeasible.\nsecond line")
+
+    monkeypatch.setattr(scipy.optimize, "least_squares", fail)
+    with pytest.raises(CalibrationError) as exc:
+        calibrate(full_sphere(np.random.default_rng(11), n=200), "lsq", source="log.csv")
+    assert str(exc.value) == (
+        "log.csv: the fit failed numerically (ValueError: `x0` is infeasible.); check the samples"
+    )
+
+
+def test_a_linalg_failure_in_the_ellipsoid_fit_is_a_calibration_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    import forestnav.sensing.calibration as calibration
+
+    def singular(_: np.ndarray) -> np.ndarray:
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+
+    monkeypatch.setattr(calibration, "_sym_sqrt", singular)
+    with pytest.raises(CalibrationError, match=r"log.csv: the fit failed numerically \(LinAlgError: Eigenvalues"):
+        calibrate(full_sphere(np.random.default_rng(12), n=200), "ellipsoid", source="log.csv")
+
+
+def test_a_non_finite_fit_result_is_refused_not_returned(monkeypatch: pytest.MonkeyPatch) -> None:
+    import forestnav.sensing.calibration as calibration
+
+    def nan_fit(pts: np.ndarray, norm: float, b0: np.ndarray, w0: np.ndarray, *_: object) -> tuple:
+        return np.array([math.nan, 0.0, 0.0]), w0, math.nan, math.nan
+
+    monkeypatch.setattr(calibration, "fit_magnitude_lsq", nan_fit)
+    with pytest.raises(CalibrationError, match=r"log\.csv: the fit gave a non-finite or zero result"):
+        calibrate(full_sphere(np.random.default_rng(13), n=200), "lsq", source="log.csv")
+
+
+@pytest.mark.parametrize("scale", [1e-160, 1e-300])
+def test_vanishing_samples_are_refused_without_a_numpy_warning(scale: float) -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning would be extra lines on stderr
+        with pytest.raises(CalibrationError, match=r"tiny\.csv: "):
+            calibrate(full_sphere(np.random.default_rng(14), n=200) * scale, "lsq", source="tiny.csv")
+
+
+# ---------------------------------------------------------------------------- plausibility of the field norm
+
+
+@pytest.mark.parametrize(
+    ("norm_ut", "fragment"),
+    [
+        (0.45, "were the samples in gauss? (1 gauss = 100 uT would give 45 uT)"),
+        (480.0, "were the samples in milligauss? (1 milligauss = 0.1 uT would give 48 uT)"),
+        (48000.0, "were the samples in nanotesla? (1 nanotesla = 0.001 uT would give 48 uT)"),
+        (5.0, "check the units of mx,my,mz"),
+        (140.0, "check the units of mx,my,mz"),
+    ],
+)
+def test_an_implausible_field_norm_names_the_likely_unit(norm_ut: float, fragment: str) -> None:
+    line = field_norm_warning(norm_ut)
+    assert line is not None and fragment in line
+    assert "implausible for the Earth's field (~22-67 uT)" in line
+
+
+@pytest.mark.parametrize("norm_ut", [15.0, 22.0, 48.0, 67.0, 100.0])
+def test_the_earths_field_gets_no_warning(norm_ut: float) -> None:
+    assert field_norm_warning(norm_ut) is None
+
+
+def test_the_samples_field_norm_does_not_depend_on_the_given_field() -> None:
+    mag = full_sphere(np.random.default_rng(15), n=600, noise_ut=0.05)
+    own = [sample_field_norm_ut(calibrate(mag, "lsq", field_norm_ut=f)) for f in (48.0, 96.0)]
+    free = calibrate(mag, "lsq")
+    # raw = S h + b: the volume-preserving norm is F det(S)^(1/3)
+    expected = FIELD_UT * float(np.linalg.det(SOFT)) ** (1.0 / 3.0)
+    assert own == pytest.approx([expected, expected], rel=2e-3)
+    assert free.field_norm_ut == pytest.approx(expected, rel=2e-3)
+
+
+@pytest.mark.timeout(10)
+def test_a_fifo_as_params_yaml_is_refused_not_read(tmp_path) -> None:
+    import os
+
+    os.mkfifo(tmp_path / "params.yaml")
+    with pytest.raises(CalibrationError, match=r"params\.yaml: not a regular file"):
+        load_mag_calibration(tmp_path / "params.yaml")
+
+
+def test_a_params_file_that_is_not_yaml_is_one_line(tmp_path) -> None:
+    (tmp_path / "params.yaml").write_text("magnetometer: [unclosed\n")
+    with pytest.raises(CalibrationError) as exc:
+        load_mag_calibration(tmp_path / "params.yaml")
+    assert "\n" not in str(exc.value) and "params.yaml: not YAML at line 2, column 1" in str(exc.value)

@@ -12,7 +12,7 @@ alike; turning ramps them in opposite directions.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -101,13 +101,28 @@ def fit_ramp(samples: list[RampSample], moving: float, saturation_gain: float) -
     )
 
 
-def ramp(backend: DriveBackend, turning: bool, cfg: RampConfig) -> list[RampSample]:
+def ramp_levels(cfg: RampConfig) -> range:
+    """The levels one ramp holds, in order."""
+    return range(cfg.first_level, cfg.last_level + 1, cfg.step_level)
+
+
+def ramp_steps(cfg: RampConfig) -> int:
+    """Levels held by a whole calibration (a straight ramp, then a turning one): a progress bar's total."""
+    return 2 * len(ramp_levels(cfg))
+
+
+def ramp(
+    backend: DriveBackend, turning: bool, cfg: RampConfig, on_level: Callable[[], None] | None = None
+) -> list[RampSample]:
+    """Hold each level in turn from rest; `on_level` is called after each level (a progress bar's tick)."""
     backend.rest(3.0)
     out = []
-    for level in range(cfg.first_level, cfg.last_level + 1, cfg.step_level):
+    for level in ramp_levels(cfg):
         levels = TrackLevels(-level, level) if turning else TrackLevels(level, level)
         v, w = backend.hold(levels, cfg.hold_s, cfg.measure_s)
         out.append(RampSample(level, w if turning else v))
+        if on_level is not None:
+            on_level()
     backend.rest(3.0)
     return out
 
@@ -130,8 +145,11 @@ class DriveCalibrationResult:
         }
 
 
-def calibrate_drive(backend: DriveBackend, cfg: RampConfig | None = None) -> DriveCalibrationResult:
+def calibrate_drive(
+    backend: DriveBackend, cfg: RampConfig | None = None, on_level: Callable[[], None] | None = None
+) -> DriveCalibrationResult:
+    """Ramp straight, then turning, and fit both; `on_level` ticks once per held level (`ramp_steps` in all)."""
     cfg = cfg or RampConfig()
-    straight = fit_ramp(ramp(backend, False, cfg), cfg.moving_speed_mps, cfg.saturation_gain)
-    turning = fit_ramp(ramp(backend, True, cfg), cfg.moving_yaw_rate_radps, cfg.saturation_gain)
+    straight = fit_ramp(ramp(backend, False, cfg, on_level), cfg.moving_speed_mps, cfg.saturation_gain)
+    turning = fit_ramp(ramp(backend, True, cfg, on_level), cfg.moving_yaw_rate_radps, cfg.saturation_gain)
     return DriveCalibrationResult(straight, turning)

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from forestnav.commands._out import check_out_file, write_out_file
+from forestnav.core.inputs import check_out_file, count_arg, seed_arg, write_out_file
 
 if TYPE_CHECKING:
     from forestnav.actuation.calibrate_drive import DriveBackend, DriveCalibrationResult, RampConfig
@@ -28,12 +28,14 @@ HELP = ("find the drive's minimum and maximum levels (thesis Table 4) by ramping
         " or, with --port and --gnss, on the machine")
 CLEAR_FLAG = "--yes-the-area-is-clear"
 MACHINE_ONLY = ("gnss", "gnss_format", "imu", "datum", "antenna", "imu_axes")
+MAX_STEP = (130 - 40) // 3  # RampConfig ramps levels 40..130; a line through them needs at least 3 of them
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="scenario whose simulated machine to calibrate (its `tractor` section)")
-    p.add_argument("--seed", type=int, default=None, help="simulator seed (default 1; simulator only)")
-    p.add_argument("--step", type=int, default=1, help="level step of the ramps")
+    p.add_argument("--seed", type=seed_arg, default=None, help="simulator seed (default 1; simulator only)")
+    p.add_argument("--step", type=count_arg(1, MAX_STEP), default=1,
+                   help=f"level step of the ramps, 1..{MAX_STEP} (default 1)")
     p.add_argument("--json", action="store_true", help="print the table as one JSON line at the end")
     p.add_argument("--out", type=Path, help="write the table as a scenario `drive:` section (YAML)")
     m = p.add_argument_group("machine (instead of SCENARIO)")
@@ -66,8 +68,6 @@ def _pair(text: str, name: str) -> tuple[float, float]:
 def _check_form(args: argparse.Namespace) -> None:
     from forestnav.core.errors import ConfigError
 
-    if args.step < 1:
-        raise ConfigError(f"--step must be a positive number of levels, got {args.step}")
     if args.scenario is not None and args.port is not None:
         raise ConfigError("give either SCENARIO (simulator) or --port (machine), not both")
     if args.scenario is None and args.port is None:
@@ -94,7 +94,8 @@ def _check_form(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from forestnav.actuation.calibrate_drive import RampConfig
+    from forestnav.actuation.calibrate_drive import RampConfig, ramp_steps
+    from forestnav.core.progress import Progress, wanted
 
     _check_form(args)
     if args.out is not None:  # before minutes of ramping, not after them
@@ -105,25 +106,33 @@ def run(args: argparse.Namespace) -> int:
         from forestnav.sim.drive_backend import SimDriveBackend
         from forestnav.sim.scenario import load_scenario
 
-        scenario = load_scenario(args.scenario)
-        result = calibrate_drive(SimDriveBackend(scenario, 1 if args.seed is None else args.seed), cfg)
+        backend = SimDriveBackend(load_scenario(args.scenario), 1 if args.seed is None else args.seed)
+        with Progress(ramp_steps(cfg), "calibrate-drive", enabled=wanted(args.json), unit="level") as bar:
+            result = calibrate_drive(backend, cfg, on_level=bar.update)
     else:
-        result = run_machine(args, cfg, time.monotonic, time.sleep)
+        result = run_machine(args, cfg, time.monotonic, time.sleep, show_progress=wanted(args.json))
     _report(result, args)
     return 0
 
 
 def ramp_duration_s(cfg: RampConfig) -> float:
-    levels = len(range(cfg.first_level, cfg.last_level + 1, cfg.step_level))
-    return 2 * (levels * cfg.hold_s + 2 * 3.0)  # two ramps, each between two 3 s rests
+    from forestnav.actuation.calibrate_drive import ramp_levels
+
+    return 2 * (len(ramp_levels(cfg)) * cfg.hold_s + 2 * 3.0)  # two ramps, each between two 3 s rests
 
 
 def run_machine(
-    args: argparse.Namespace, cfg: RampConfig, clock: Callable[[], float], sleep: Callable[[float], None]
+    args: argparse.Namespace,
+    cfg: RampConfig,
+    clock: Callable[[], float],
+    sleep: Callable[[float], None],
+    show_progress: bool = False,
 ) -> DriveCalibrationResult:
     """Open the link and the receiver stream(s), ramp, and zero the levels on every way out."""
+    from forestnav.actuation.calibrate_drive import ramp_steps
     from forestnav.actuation.link import SerialLink
     from forestnav.actuation.machine_backend import MachineBackendConfig, MachineDriveBackend
+    from forestnav.core.progress import Progress
     from forestnav.drivers.nmea import NmeaParser
     from forestnav.drivers.sbp import FRD_TO_FLU, IDENTITY_AXES, SbpParser
     from forestnav.drivers.streams import StreamReader, open_source
@@ -145,16 +154,20 @@ def run_machine(
                                       MachineBackendConfig(antenna_fwd_m=fwd, antenna_left_m=left))
         sys.stderr.write(f"forestnav: calibrate-drive: the machine moves by itself for about "
                          f"{ramp_duration_s(cfg):.0f} s (straight, then spinning); Ctrl-C stops it\n")
-        return calibrate_on(backend, cfg)
+        # the bar starts after the warning line, so the two do not share a terminal line
+        bar = stack.enter_context(Progress(ramp_steps(cfg), "calibrate-drive", enabled=show_progress, unit="level"))
+        return calibrate_on(backend, cfg, bar.update)
     raise AssertionError("unreachable")  # ExitStack does not swallow exceptions
 
 
-def calibrate_on(backend: DriveBackend, cfg: RampConfig) -> DriveCalibrationResult:
+def calibrate_on(
+    backend: DriveBackend, cfg: RampConfig, on_level: Callable[[], None] | None = None
+) -> DriveCalibrationResult:
     """calibrate_drive, with the levels zeroed however it ends (done, error, Ctrl-C)."""
     from forestnav.actuation.calibrate_drive import calibrate_drive
 
     try:
-        return calibrate_drive(backend, cfg)
+        return calibrate_drive(backend, cfg, on_level)
     finally:
         stop = getattr(backend, "stop", None)
         if stop is not None:

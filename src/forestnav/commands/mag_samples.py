@@ -18,15 +18,24 @@ import time
 from pathlib import Path
 from typing import Any
 
+from forestnav.core.inputs import number_arg, seed_arg
+
 NAME = "mag-samples"
+DEFAULT_DURATION_S = 120.0
+MAX_DURATION_S = 3600.0  # a calibration dance takes minutes; an hour is a typo, and would hold the receiver
 HELP = "record magnetometer samples for calibrate-mag: from the receiver (--imu URL) or a scenario's simulated box"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="scenario whose simulated magnetometer to sample")
-    p.add_argument("--seed", type=int, help="simulator seed (default 0; simulator only)")
+    p.add_argument("--seed", type=seed_arg, help="simulator seed (default 0; simulator only)")
     p.add_argument("--imu", help="SBP stream with MAG_RAW and IMU_RAW: tcp://host:port or a serial device")
-    p.add_argument("--duration", type=float, default=120.0, help="seconds to record from --imu (default 120)")
+    p.add_argument(
+        "--duration",
+        type=number_arg(maximum=MAX_DURATION_S, positive=True),
+        default=None,
+        help=f"seconds to record from --imu (default {DEFAULT_DURATION_S:g}, at most {MAX_DURATION_S:g})",
+    )
     p.add_argument("--imu-axes", choices=("flu", "frd"), default="flu", help="the IMU as mounted (default flu)")
     p.add_argument("--out", type=Path, required=True, help="CSV to write (t,mx,my,mz,ax,ay,az)")
 
@@ -34,28 +43,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from forestnav.commands._out import check_out_file
-    from forestnav.core.config import seed_ok
     from forestnav.core.errors import ConfigError
+    from forestnav.core.inputs import check_out_file
     from forestnav.sim.magcal import write_samples_csv
 
-    if (args.scenario is None) == (args.imu is None):
+    if args.scenario is not None and args.imu is not None:
         raise ConfigError("give either SCENARIO (the simulated box) or --imu URL (the receiver), not both")
+    if args.scenario is None and args.imu is None:
+        raise ConfigError("give SCENARIO to sample the simulated box, or --imu URL to record the receiver")
+    if args.scenario is not None and args.duration is not None:
+        raise ConfigError("--duration only applies to recording from --imu; not with SCENARIO")
+    if args.imu is not None and args.seed is not None:
+        raise ConfigError("--seed only applies to the simulator form (SCENARIO)")
     check_out_file(args.out)  # before minutes of recording, not after them
     if args.scenario is not None:
         from forestnav.sim.magcal import calibration_samples
         from forestnav.sim.scenario import load_scenario
 
-        if args.seed is not None and not seed_ok(args.seed):
-            raise ConfigError(f"--seed must be in [0, 2**63), got {args.seed}")
         sc = load_scenario(args.scenario)
         mag_cfg = sc.world.sensors.mag
         mag, acc = calibration_samples(mag_cfg, sc.frame.convergence_rad, np.random.default_rng(args.seed or 0))
         rate = mag_cfg.rate_hz
     else:
-        if not args.duration > 0.0:
-            raise ConfigError(f"--duration must be positive, got {args.duration}")
-        mag, acc, rate = _record(args.imu, args.duration, args.imu_axes)
+        duration_s = DEFAULT_DURATION_S if args.duration is None else args.duration
+        mag, acc, rate = _record(args.imu, duration_s, args.imu_axes)
     try:
         write_samples_csv(args.out, mag, acc, rate)
     except OSError as err:

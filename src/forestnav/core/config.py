@@ -2,7 +2,7 @@
 
 Every problem is a `ScenarioError` that names the source, the key path and the expected
 form; a misspelt key suggests the closest known one. A field named `*_rad` may be given
-in the file as `*_deg` (converted once here), as DESIGN.md asks for readability.
+in the file as `*_deg` (converted once here): people read and write degrees.
 """
 
 from __future__ import annotations

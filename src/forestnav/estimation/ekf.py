@@ -70,8 +70,8 @@ class EkfConfig:
     declination_deg: float = 0.0  # magnetic declination at the site (east positive)
     use_gyro: bool = True
     use_mag: bool = True
-    mag_norm_gate: float | None = 0.1  # refuse a compass sample whose calibrated |B| is off the site's field by this
-    # fraction: a steel mass or a running engine adds a field, and such a sample's heading cannot be trusted
+    # a steel mass or a running engine adds a field, and such a sample's heading cannot be trusted
+    mag_norm_gate: float | None = 0.1  # refuse a compass sample whose calibrated |B| is off the site's by this fraction
     # dual-antenna GNSS heading: the baseline vector's ~5 mm RTK-fixed error across a 1 m baseline is ~0.3 deg;
     # 0.5 deg leaves room for mount flex and the time-correlated multipath that white noise ignores
     sigma_gnss_heading_rad: float = math.radians(0.5)  # taken as max(this, reported) with use_reported_sigma

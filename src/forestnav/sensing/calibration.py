@@ -30,6 +30,7 @@ hyperboloid) on one-sided data.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,12 +40,16 @@ import numpy as np
 import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from forestnav.core.errors import CalibrationError
+from forestnav.core.errors import CalibrationError, ConfigError
+from forestnav.core.inputs import read_input_text
 
 METHODS = ("lsq", "ellipsoid")
 MIN_POINTS = 12  # 9 identifiable parameters, plus margin so the fit is overdetermined
 COPLANAR_RATIO = 0.05  # smallest / largest spread of the samples below this -> "coplanar"
 COVERAGE_CELLS = 100  # equal-area cells on the unit sphere for the coverage figure
+MAX_SAMPLE_UT = 1e4  # 10 mT: past any magnetometer's range, so not a reading in microtesla (nanotesla, say)
+EARTH_FIELD_UT = (15.0, 100.0)  # the Earth's field is ~22-67 uT; outside this band the units are likely wrong
+UNIT_GUESSES = (("gauss", 100.0), ("milligauss", 0.1), ("nanotesla", 0.001))  # name, microtesla per unit
 
 FloatArray = NDArray[np.float64]
 
@@ -125,6 +130,10 @@ def check_points(points_ut: ArrayLike, source: str = "samples") -> FloatArray:
     bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
     if bad.size:
         raise CalibrationError(f"{source}: row {int(bad[0])}: NaN or infinite value ({bad.size} such rows)")
+    big = np.flatnonzero(np.abs(pts).max(axis=1) > MAX_SAMPLE_UT)  # max |component|: squaring 1e201 overflows
+    if big.size:
+        i = int(big[0])
+        raise CalibrationError(f"{source}: row {i}: {implausible_sample(float(np.abs(pts[i]).max()))}")
     if pts.shape[0] < MIN_POINTS:
         raise CalibrationError(f"{source}: too few points: {pts.shape[0]} (need at least {MIN_POINTS})")
     spread = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
@@ -137,6 +146,37 @@ def check_points(points_ut: ArrayLike, source: str = "samples") -> FloatArray:
     return pts
 
 
+def implausible_sample(component_ut: float) -> str:
+    """Why a sample with a component of `component_ut` is refused (one line, for the row's error)."""
+    return (
+        f"a component of {component_ut:.3g} uT is not a magnetometer reading in microtesla "
+        f"(|m| > {MAX_SAMPLE_UT:g} uT; values in nanotesla? divide them by 1000)"
+    )
+
+
+def sample_field_norm_ut(cal: MagCalibration) -> float:
+    """The field norm in the samples' own scale: the fitted norm with W's overall gain taken out (det W = 1)."""
+    det = abs(float(np.linalg.det(cal.matrix)))
+    return float(cal.field_norm_ut) / det ** (1.0 / 3.0) if det > 0.0 else math.nan
+
+
+def field_norm_warning(norm_ut: float, what: str = "fitted field norm", was: str = "were the samples") -> str | None:
+    """None for a norm the Earth can have; else one line naming the likely unit mistake.
+
+    The geomagnetic field's intensity is ~22-67 uT over the Earth's surface (WMM2020 report,
+    Chulliat et al. 2020); a norm well outside it is a unit slip or iron next to the sensor.
+    """
+    lo, hi = EARTH_FIELD_UT
+    if lo <= norm_ut <= hi:
+        return None
+    line = f"{what} {norm_ut:.3g} uT is implausible for the Earth's field (~22-67 uT)"
+    for unit, ut_per_unit in UNIT_GUESSES:
+        if lo <= norm_ut * ut_per_unit <= hi:
+            as_ut = norm_ut * ut_per_unit
+            return f"{line}: {was} in {unit}? (1 {unit} = {ut_per_unit:g} uT would give {as_ut:.3g} uT)"
+    return f"{line}: check the units of mx,my,mz (microtesla), or for iron near the sensor"
+
+
 # ---------------------------------------------------------------------------- pure math
 
 
@@ -146,7 +186,7 @@ def _sym_sqrt(a: FloatArray) -> FloatArray:
     return (vecs * np.sqrt(vals)) @ vecs.T
 
 
-def fit_quadric_ellipsoid(points_ut: FloatArray) -> tuple[FloatArray, FloatArray]:
+def fit_quadric_ellipsoid(points_ut: FloatArray, source: str = "samples") -> tuple[FloatArray, FloatArray]:
     """Algebraic ellipsoid fit (Li & Griffiths 2004): centre b and matrix A with (m-b)^T A (m-b) = 1.
 
     Solves the 10-coefficient quadric under the constraint 4ac - b^2 = 1 (k = 4), which
@@ -170,12 +210,12 @@ def fit_quadric_ellipsoid(points_ut: FloatArray) -> tuple[FloatArray, FloatArray
         s22_inv_s21 = np.linalg.solve(s22, s12.T)
         m = np.linalg.solve(c, s11 - s12 @ s22_inv_s21)
     except np.linalg.LinAlgError:
-        raise CalibrationError("samples: the quadric fit is singular (degenerate samples)") from None
+        raise CalibrationError(f"{source}: the quadric fit is singular (degenerate samples)") from None
     vals, vecs = np.linalg.eig(m)
     vals, vecs = np.real(vals), np.real(vecs)
     pos = np.flatnonzero(vals > 0)
     if pos.size == 0:
-        raise CalibrationError("samples: no ellipsoid fits the samples")
+        raise CalibrationError(f"{source}: no ellipsoid fits the samples")
     v1 = vecs[:, pos[np.argmax(vals[pos])]]
     v2 = -s22_inv_s21 @ v1
     a, b, cc, f, g, h = v1
@@ -186,7 +226,7 @@ def fit_quadric_ellipsoid(points_ut: FloatArray) -> tuple[FloatArray, FloatArray
     rhs = float(centre_n @ quad @ centre_n - const)
     amat = quad / rhs
     if np.any(np.linalg.eigvalsh(amat) <= 0):
-        raise CalibrationError("samples: the fitted quadric is not an ellipsoid (too little rotation?)")
+        raise CalibrationError(f"{source}: the fitted quadric is not an ellipsoid (too little rotation?)")
     # undo the normalisation: p = (m - mu) / scale
     return centre_n * scale + mu, amat / scale**2
 
@@ -211,14 +251,14 @@ def _unpack(theta: FloatArray) -> tuple[FloatArray, FloatArray]:
     return theta[:3], w
 
 
-def fit_sphere(points_ut: FloatArray) -> tuple[FloatArray, float]:
+def fit_sphere(points_ut: FloatArray, source: str = "samples") -> tuple[FloatArray, float]:
     """Linear least-squares sphere |m - c| = r (|m|^2 = 2 c.m + r^2 - |c|^2): the robust first guess."""
     a = np.column_stack([2.0 * points_ut, np.ones(points_ut.shape[0])])
     sol = np.linalg.lstsq(a, (points_ut * points_ut).sum(axis=1), rcond=None)[0]
     c = sol[:3]
     r2 = float(sol[3] + c @ c)
-    if r2 <= 0.0:
-        raise CalibrationError("samples: no sphere fits the samples")
+    if not r2 > 0.0:  # also NaN
+        raise CalibrationError(f"{source}: no sphere fits the samples")
     return c, math.sqrt(r2)
 
 
@@ -228,6 +268,7 @@ def fit_magnitude_lsq(
     b0: FloatArray,
     w0: FloatArray,
     accel: FloatArray | None = None,
+    source: str = "samples",
 ) -> tuple[FloatArray, FloatArray, float, float]:
     """Nonlinear least squares on |W (m - b)| - F (Pang et al. 2013), W symmetric, from (b0, w0).
 
@@ -268,7 +309,7 @@ def fit_magnitude_lsq(
     sol = least_squares(residuals, theta0, method="trf", bounds=(lo, hi), x_scale="jac")
     if np.any(sol.active_mask != 0):
         raise CalibrationError(
-            "samples do not determine the calibration (the fit ran into its bounds): rotate the "
+            f"{source}: the samples do not determine the calibration (the fit ran into its bounds): rotate the "
             "sensor over more of the sphere, or supply accelerometer columns ax,ay,az"
         )
     b, w = _unpack(sol.x[:9])
@@ -320,37 +361,67 @@ def calibrate(
     the method's default (on for ``ellipsoid``, which needs it to stay an ellipsoid; off
     for ``lsq``, which does not need it). ``accel``: optional (N, 3) accelerometer samples
     taken with the magnetometer ones, used by ``lsq`` (dip-angle invariance).
-    Raises CalibrationError for too few, coplanar or non-finite samples, naming the row.
+    Raises CalibrationError for too few, coplanar, non-finite or implausibly large samples,
+    naming the row, and for any numerical failure of the fit, naming ``source``.
     """
     if method not in METHODS:
         raise CalibrationError(f"unknown calibration method {method!r}; known: {', '.join(METHODS)}")
+    if field_norm_ut is not None and not (0.0 < field_norm_ut <= MAX_SAMPLE_UT):  # also refuses NaN
+        raise CalibrationError(
+            f"{source}: the field norm must be a finite number in (0, {MAX_SAMPLE_UT:g}] uT, got {field_norm_ut!r}"
+        )
     pts = check_points(points_ut, source)
     acc = None
     if accel is not None:
         acc = np.asarray(accel, dtype=float)
         if acc.shape != pts.shape:
             raise CalibrationError(f"{source}: accelerometer samples {acc.shape} do not match {pts.shape}")
-        bad = np.flatnonzero(~np.isfinite(acc).all(axis=1) | (np.linalg.norm(acc, axis=1) <= 0.0))
+        bad = np.flatnonzero(~np.isfinite(acc).all(axis=1) | (np.abs(acc).max(axis=1) <= 0.0))
         if bad.size:
             raise CalibrationError(f"{source}: row {int(bad[0])}: accelerometer sample is NaN or zero")
+    # numpy's overflow warnings would be lines on stderr, and a NaN result is caught below anyway
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return _calibrate(pts, method, field_norm_ut, mirror, acc, source)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as err:  # scipy's and numpy's own refusals
+            detail = (str(err).strip().splitlines() or [""])[0][:160]
+            raise CalibrationError(
+                f"{source}: the fit failed numerically ({type(err).__name__}: {detail}); check the samples"
+            ) from None
+
+
+def _calibrate(
+    pts: FloatArray,
+    method: str,
+    field_norm_ut: float | None,
+    mirror: bool | None,
+    acc: FloatArray | None,
+    source: str,
+) -> MagCalibration:
+    """`calibrate` on checked samples; may raise numpy/scipy errors, which the caller turns into one line."""
     do_mirror = (method == "ellipsoid") if mirror is None else mirror
-    c0, r0 = fit_sphere(pts)
+    c0, r0 = fit_sphere(pts, source)
     fit_pts = mirror_points(pts, c0) if do_mirror else pts
     fit_acc = None if acc is None else (np.vstack([acc, -acc]) if do_mirror else acc)
     sin_dip = math.nan
     b_std = math.nan
     if method == "ellipsoid":
-        centre, amat = fit_quadric_ellipsoid(fit_pts)
+        centre, amat = fit_quadric_ellipsoid(fit_pts, source)
         b, w, norm = _ellipsoid_to_wb(centre, amat, field_norm_ut)
     else:
         norm = float(field_norm_ut) if field_norm_ut else r0
-        b, w, sin_dip, b_std = fit_magnitude_lsq(fit_pts, norm, c0, np.eye(3) * (norm / r0), fit_acc)
+        b, w, sin_dip, b_std = fit_magnitude_lsq(fit_pts, norm, c0, np.eye(3) * (norm / r0), fit_acc, source)
         if field_norm_ut is None:
             s = float(np.linalg.det(w) ** (-1.0 / 3.0))  # same volume convention as the algebraic fit
             w, norm = w * s, norm * s
+    if not (np.isfinite(b).all() and np.isfinite(w).all() and math.isfinite(norm) and norm > 0.0):
+        raise CalibrationError(f"{source}: the fit gave a non-finite or zero result; check the samples")
     cal_pts = (pts - b) @ w.T
     mags = np.linalg.norm(cal_pts, axis=1)
     rms = float(np.sqrt(np.mean((mags - norm) ** 2)))
+    if not math.isfinite(rms) or not (mags > 0.0).all():
+        raise CalibrationError(f"{source}: the fit maps samples to a non-finite or zero field; check the samples")
     extras = {"condition_number": float(np.linalg.cond(w))}
     if not math.isnan(b_std):
         extras["hard_iron_sigma_ut"] = b_std
@@ -377,9 +448,14 @@ def calibrate(
 # ---------------------------------------------------------------------------- params.yaml
 
 
+def mag_calibration_yaml(cal: MagCalibration) -> str:
+    """The ``{magnetometer: {...}}`` YAML text that `load_mag_calibration` reads back."""
+    return yaml.safe_dump({"magnetometer": cal.to_dict()}, sort_keys=False)
+
+
 def save_mag_calibration(cal: MagCalibration, path: str | Path) -> None:
-    """Write ``{magnetometer: {...}}`` YAML that `load_mag_calibration` reads back."""
-    Path(path).write_text(yaml.safe_dump({"magnetometer": cal.to_dict()}, sort_keys=False))
+    """Write `mag_calibration_yaml` to ``path``."""
+    Path(path).write_text(mag_calibration_yaml(cal), encoding="utf-8")
 
 
 def mag_calibration_from_dict(data: Mapping[str, Any], source: str = "calibration") -> MagCalibration:
@@ -418,11 +494,15 @@ def load_mag_calibration(path: str | Path) -> MagCalibration:
     """Read a params.yaml written by ``forestnav calibrate-mag --out``."""
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text())
-    except OSError as err:
-        raise CalibrationError(f"{p}: cannot read: {err.strerror or err}") from None
-    except yaml.YAMLError as err:
-        raise CalibrationError(f"{p}: not YAML: {err}") from None
+        text = read_input_text(p)  # a FIFO or a device as params.yaml would never end
+    except ConfigError as err:
+        raise CalibrationError(str(err)) from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as err:  # str(err) spans lines: keep the problem and where it is
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise CalibrationError(f"{p}: not YAML{where}: {getattr(err, 'problem', None) or err}") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("magnetometer"), dict):
         raise CalibrationError(f"{p}: expected a 'magnetometer' mapping")
     return mag_calibration_from_dict(doc["magnetometer"], str(p))

@@ -1,4 +1,4 @@
-"""Scenario files (YAML): the contract of DESIGN.md, validated on load.
+"""Scenario files (YAML): the contract `forestnav run` and the tools around it rely on, validated on load.
 
 A scenario is a machine profile + a mission + a simulated world:
 
@@ -179,7 +179,7 @@ class WorldConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario: profile + mission + world (the contract in DESIGN.md)."""
+    """A validated scenario: profile + mission + world (every key: docs/keys.md)."""
 
     name: str
     profile: MachineProfile
