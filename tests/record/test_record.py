@@ -115,7 +115,7 @@ def test_references_mission_and_goal_events_are_recorded(square: Any) -> None:
     assert [r["goal_index"] for r in rec.references] == [0, 1, 2, 3]
     assert rec.references[1]["segment"] == {"x0_m": 8, "y0_m": 0, "x1_m": 8, "y1_m": 8}
     reached = [lg for lg in rec.logs if lg["message"].startswith("goal ")]
-    assert [lg["message"] for lg in reached] == [f"goal {k} reached" for k in range(4)]
+    assert [lg["message"] for lg in reached] == [f"goal {k} reached" for k in range(1, 5)]  # counted from 1
     first_goal1 = result.trace.goal_index.index(1)
     assert reached[0]["t_s"] == pytest.approx(result.trace.t_s[first_goal1])
     with path.open("rb") as f:

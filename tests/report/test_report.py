@@ -10,42 +10,16 @@ import pytest
 from mcap.writer import Writer
 
 from forestnav.cli import main
-from forestnav.record.reader import read_record
-from forestnav.record.sim import SimRecording
 from forestnav.report.html import write_report
-from forestnav.sim.runner import simulate
-from forestnav.sim.scenario import parse_scenario
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
-# a short leg past a box 1.5 m to the left of the line, then a turn: obstacles, a grid and two goals in seconds
-SCENARIO = """
-name: report_leg
-seed: 3
-duration_limit_s: 60
-start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
-waypoints:
-  - [10, 0]
-  - [10, 4]
-obstacles:
-  - {shape: box, x: 5.0, y: 2.2, length: 1.0, width: 1.0, yaw_deg: 0}
-"""
-
-
-@pytest.fixture(scope="module")
-def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, object]]:
-    path = tmp_path_factory.mktemp("rep") / "leg.mcap"
-    sc = parse_scenario(SCENARIO, "report_leg.yaml")
-    rec = SimRecording(sc, str(path))
-    result = simulate(sc, on_tick=rec.on_tick, on_measurements=rec.on_measurements)
-    rec.close(result.summary)
-    return path, result.summary
 
 
 def test_report_writes_the_page_and_every_figure(recorded: tuple[Path, dict[str, object]], tmp_path: Path) -> None:
     path, summary = recorded
     assert summary["goals_reached"] == 2
     rep = write_report(path, tmp_path / "rep")
-    names = {"trajectory", "goal_0", "goal_1", "cte", "speeds", "heading", "occupancy", "safety"}
+    names = {"trajectory", "goal_1", "goal_2", "cte", "speeds", "heading", "occupancy", "safety"}
     assert set(rep.figures) == names
     for png in rep.figures.values():
         data = png.read_bytes()
@@ -58,7 +32,7 @@ def test_report_writes_the_page_and_every_figure(recorded: tuple[Path, dict[str,
     assert row is not None
     assert float(row.group(2)) == pytest.approx(100 * summary["cte_mean_m"], abs=0.006)  # type: ignore[operator]
     assert float(row.group(3)) == pytest.approx(100 * summary["cte_max_m"], abs=0.006)  # type: ignore[operator]
-    goals = [rep.facts[f"goal_{g}"] for g in (0, 1)]
+    goals = [rep.facts[f"goal_{g}"] for g in (1, 2)]
     assert sum(g["n"] for g in goals) == int(row.group(1))  # per-goal samples add up to the whole
     # the map was rebuilt from the LiDAR boxes and holds the box: occupied cells around (5, 2.2)
     occ = rep.facts["occupancy"]
@@ -66,10 +40,10 @@ def test_report_writes_the_page_and_every_figure(recorded: tuple[Path, dict[str,
 
 
 def test_rebuilt_grid_puts_the_obstacle_where_it_is(recorded: tuple[Path, dict[str, object]]) -> None:
-    from forestnav.report.figures import rebuild_grid
+    from forestnav.report.digest import digest_record
 
-    snap = rebuild_grid(read_record(recorded[0]))
-    assert snap is not None
+    snap = digest_record(recorded[0]).grid
+    assert snap is not None and snap.source == "rebuilt"
     rows, cols = np.nonzero(snap.values >= 50)
     xs = snap.origin_x_m + (cols + 0.5) * snap.resolution_m
     ys = snap.origin_y_m + (rows + 0.5) * snap.resolution_m

@@ -33,7 +33,8 @@ def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, HilRun]]
         HilRun("square_sbp", SCENARIOS / "square.yaml", work, gnss_format="sbp",
                drive_args=("--autostart", "--record", "drive.mcap")),
         HilRun("square_nmea", SCENARIOS / "square.yaml", work, gnss_format="nmea"),
-        HilRun("people_nmea", SCENARIOS / "faults" / "people_crossing.yaml", work, gnss_format="nmea"),
+        # a person who stands on the line: met however late drive starts (a timed crossing could be missed)
+        HilRun("people_nmea", SCENARIOS / "hil" / "person_ahead.yaml", work, gnss_format="nmea"),
         HilRun("gnss_loss", SCENARIOS / "hil" / "gnss_loss.yaml", work, gnss_format="nmea"),
         HilRun("silent_people", SCENARIOS / "hil" / "silent_people.yaml", work, gnss_format="sbp"),
         HilRun("garbage_obstacles", SCENARIOS / "hil" / "garbage_obstacles.yaml", work, gnss_format="nmea"),
@@ -75,7 +76,9 @@ def test_the_square_completes_over_the_real_interfaces_with_centimetre_truth_err
         assert "imu" in d["drivers"]  # an NMEA receiver has no IMU: it comes on its own SBP stream
 
 
-def test_people_crossing_over_the_real_interfaces_has_no_unsafe_event(hil: dict[str, HilRun]) -> None:
+def test_a_person_on_the_line_stops_the_machine_over_the_real_interfaces_with_no_unsafe_event(
+    hil: dict[str, HilRun],
+) -> None:
     r = hil["people_nmea"]
     _completed_safely(r)
     assert r.drive_summary is not None and r.drive_summary["stops"].get("person", 0) >= 1

@@ -15,9 +15,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from forestnav.core import progress
     from forestnav.report.html import write_report
 
     out = args.out if args.out is not None else args.record.with_suffix("")
-    rep = write_report(args.record, out)
+    # the record streams through in bounded memory; a bar on a terminal shows how far (off when piped)
+    rep = write_report(args.record, out, progress=progress.wanted())
     print(f"report: {rep.index} ({len(rep.figures)} figures)")
     return 0

@@ -313,7 +313,7 @@ class McapSink:
             self._safety_event(t, action, reason)
         if goal != self._last_goal:
             if self._last_goal >= 0:
-                self.log(t, LOG_INFO, f"goal {self._last_goal} reached", name="mission")
+                self.log(t, LOG_INFO, f"goal {self._last_goal + 1} reached", name="mission")  # goal 1: first waypoint
             self._last_goal = goal
         self._last_t = t
 

@@ -180,9 +180,10 @@ def write_csv(rows: Sequence[ControllerStats], path: Path) -> None:
             w.writerow(vals)
 
 
-def plot_indices(rows: Sequence[ControllerStats], path: Path, title: str) -> None:
-    """Grouped bars per controller of the mean, p95 and maximum distance from the line (cm, left axis)
-    and its variance (cm², right axis), with the seeds' sd as error bars — the thesis's Figure 118."""
+def indices_figure(rows: Sequence[ControllerStats], title: str) -> Any:
+    """Grouped bars per controller of the mean, p95 and maximum distance from the line (cm, left panel)
+    and its variance (cm², a panel of its own: cm² is not cm), with the seeds' sd as error bars — the
+    thesis's Figure 118. The legend sits above the bars, outside the axes, so it covers none of them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -190,26 +191,38 @@ def plot_indices(rows: Sequence[ControllerStats], path: Path, title: str) -> Non
 
     names = [r.controller for r in rows]
     groups = (("mean", "cte_mean_m", 100.0), ("p95", "cte_p95_m", 100.0), ("max", "cte_max_m", 100.0))
-    width = 0.2
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.3 * len(names) + 2), 4.5), dpi=110)
+    width = 0.25
+    fig, (ax, ax_var) = plt.subplots(
+        1, 2, figsize=(max(7.0, 1.7 * len(names) + 3), 4.8), dpi=110,
+        gridspec_kw={"width_ratios": (3, 1.4)}, layout="constrained",
+    )  # fmt: skip
     xs = list(range(len(names)))
     for k, (label, key, scale) in enumerate(groups):
         means = [(r.stats[key].mean or 0.0) * scale for r in rows]
         sds = [(r.stats[key].sd or 0.0) * scale for r in rows]
-        ax.bar([x + (k - 1.5) * width for x in xs], means, width, yerr=sds, capsize=2, label=f"{label} [cm]")
-    ax2 = ax.twinx()
+        ax.bar([x + (k - 1) * width for x in xs], means, width, yerr=sds, capsize=2, label=label)
     var = [(r.stats["cte_var_m2"].mean or 0.0) * 1e4 for r in rows]
     var_sd = [(r.stats["cte_var_m2"].sd or 0.0) * 1e4 for r in rows]
-    ax2.bar([x + 1.5 * width for x in xs], var, width, yerr=var_sd, capsize=2, color="tab:gray", label="variance [cm²]")
+    ax_var.bar(xs, var, 0.6, yerr=var_sd, capsize=2, color="tab:gray")
     ax.set_xticks(xs, names, rotation=20)
+    ax_var.set_xticks(xs, names, rotation=20)
     ax.set_ylabel("distance from the line [cm]")
-    ax2.set_ylabel("variance [cm²]")
-    ax.set_title(title, fontsize=10)
-    ax.grid(True, axis="y", alpha=0.3)
-    h1, l1 = ax.get_legend_handles_labels()
-    h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
-    fig.tight_layout()
+    ax_var.set_ylabel("variance of the distance [cm²]")
+    ax_var.set_title("variance", fontsize=9)
+    for a in (ax, ax_var):
+        a.grid(True, axis="y", alpha=0.3)
+        a.set_ylim(bottom=0.0)
+    ax.legend(loc="lower left", bbox_to_anchor=(0.0, 1.01), ncol=3, fontsize=8, borderaxespad=0.0, frameon=False,
+              title="bars: mean ± sd over seeds", title_fontsize=8)  # fmt: skip
+    fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def plot_indices(rows: Sequence[ControllerStats], path: Path, title: str) -> None:
+    """indices_figure, saved as a PNG."""
+    import matplotlib.pyplot as plt
+
+    fig = indices_figure(rows, title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)

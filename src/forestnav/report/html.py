@@ -8,9 +8,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from forestnav.record.reader import Record, read_record
+from forestnav.core.progress import track
 from forestnav.record.writer import RecordError
 from forestnav.report import figures as F
+from forestnav.report.digest import Digest, digest_record
 
 
 @dataclass
@@ -28,38 +29,36 @@ def _cm2(v: float | None) -> str:
     return "n/a" if v is None else f"{1e4 * v:.3f}"
 
 
-def write_report(record_path: str | Path, out_dir: str | Path) -> Report:
-    rec = read_record(record_path)
+def write_report(record_path: str | Path, out_dir: str | Path, *, progress: bool = False) -> Report:
+    """Read the record in one streaming pass (bounded memory, forestnav.report.digest), then draw.
+
+    `progress` shows bars for the reading and the figures on stderr (forestnav.core.progress).
+    """
+    rec = digest_record(record_path, progress=progress)
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise RecordError(f"cannot create the report folder {out}: {err.strerror or err}") from None
-    if rec.n_ticks == 0:
-        raise RecordError(f"{rec.path}: the record holds no control tick")
     rep = Report(index=out / "index.html")
-
-    def fig(name: str, fn: Any, *args: Any) -> Any:
+    n_goals = len(rec.mission["segments"]) if rec.mission is not None else 0
+    # goal figures and rows are numbered from 1, as the navigator's notes are (goal_1 is the first waypoint)
+    jobs: list[tuple[str, Any, tuple[Any, ...]]] = [("trajectory", F.trajectory, ())]
+    jobs += [(f"goal_{F.goal_number(g)}", F.per_goal, (g,)) for g in range(n_goals)]
+    jobs += [("cte", F.cte_over_time, ()), ("speeds", F.speeds, ()), ("heading", F.heading, ()),
+             ("occupancy", F.occupancy, ()), ("safety", F.safety_timeline, ())]  # fmt: skip
+    for name, fn, args in track(jobs, "report: figures", enabled=progress):
         path = out / f"{name}.png"
-        facts = fn(rec, *args, path) if args else fn(rec, path)
+        facts = fn(rec, *args, path)
         if facts is not None:
             rep.figures[name] = path
             rep.facts[name] = facts
-        return facts
-
-    fig("trajectory", F.trajectory)
-    n_goals = len(rec.mission["segments"]) if rec.mission is not None else 0
-    goals = [fig(f"goal_{g}", F.per_goal, g) for g in range(n_goals)]
-    overall = fig("cte", F.cte_over_time)
-    fig("speeds", F.speeds)
-    fig("heading", F.heading)
-    fig("occupancy", F.occupancy)
-    fig("safety", F.safety_timeline)
-    rep.index.write_text(_page(rec, overall, goals, rep), encoding="utf-8")
+    goals = [rep.facts[f"goal_{F.goal_number(g)}"] for g in range(n_goals)]
+    rep.index.write_text(_page(rec, rep.facts["cte"], goals, rep), encoding="utf-8")
     return rep
 
 
-def _page(rec: Record, overall: dict[str, Any], goals: list[dict[str, Any]], rep: Report) -> str:
+def _page(rec: Digest, overall: dict[str, Any], goals: list[dict[str, Any]], rep: Report) -> str:
     s = rec.summary or {}
     e = html.escape
     name = rec.run_info.get("scenario", rec.path.stem)
@@ -96,14 +95,22 @@ def _page(rec: Record, overall: dict[str, Any], goals: list[dict[str, Any]], rep
         ("stops", ", ".join(f"{k} {v}" for k, v in (s.get("stops") or {}).items()) or "none"),
         ("ticks recorded", rec.n_ticks),
     ]
+    if rec.cte.stride > 1:
+        facts.append(("time plots", f"decimated: min and max of every {rec.cte.stride} ticks"))
     facts_html = "\n".join(f"<tr><th>{e(k)}</th><td>{e(str(v))}</td></tr>" for k, v in facts)
-    events = rep.facts.get("safety", {}).get("stop_events", [])
+    safety = rep.facts.get("safety", {})
+    events = safety.get("stop_events", [])
     events_html = "\n".join(f"<tr><td>{a:.2f}</td><td>{b:.2f}</td><td>{e(r)}</td></tr>" for a, b, r in events) or (
         "<tr><td colspan=3>no stop</td></tr>"
     )
-    logs_html = "\n".join(
+    if safety.get("stop_events_unlisted"):
+        events_html += f"\n<tr><td colspan=3>and {safety['stop_events_unlisted']} more stops (see the log)</td></tr>"
+    log_rows = [
         f"<tr><td>{lg['t_s']:.2f}</td><td>{e(lg['name'])}</td><td>{e(lg['message'])}</td></tr>" for lg in rec.logs
-    )
+    ]
+    if rec.logs_dropped:  # a long run: the first lines and the last, not all of them
+        log_rows.insert(len(rec.logs_head), f"<tr><td colspan=3>... {rec.logs_dropped} lines not shown ...</td></tr>")
+    logs_html = "\n".join(log_rows)
 
     def img(key: str, caption: str) -> str:
         if key not in rep.figures:
@@ -111,7 +118,7 @@ def _page(rec: Record, overall: dict[str, Any], goals: list[dict[str, Any]], rep
         src, cap = e(rep.figures[key].name), e(caption)
         return f'<figure><img src="{src}" alt="{cap}"><figcaption>{cap}</figcaption></figure>'
 
-    goal_imgs = "\n".join(img(f"goal_{g['goal']}", f"Goal {g['goal']}: its leg, zoomed") for g in goals)
+    goal_imgs = "\n".join(img(f"goal_{g['goal']}", f"Goal {g['goal']}: its leg, zoomed") for g in goals)  # from 1
     occ_caption = "Occupancy grid at the end, with the path driven"
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>forestnav run report: {e(name)}</title>
@@ -129,7 +136,8 @@ figcaption {{ font-size: 0.9em; color: #555; }} .missing {{ color: #999; }}
 <table>{facts_html}</table>
 <h2>Cross-track indices</h2>
 <p>Distance of the tractor's reference point to the straight waypoint segment, sampled each tick while tracking
-and not stopped; in centimetres (variance in cm²).</p>
+and not stopped; in centimetres (variance in cm²). Goals count from 1: goal 1 is the mission's first waypoint
+after the start, as in the navigator's notes and the log.</p>
 <table><tr><th>part</th><th>samples</th><th>mean</th><th>max</th><th>variance</th><th>p95</th></tr>
 {table}</table>
 <h2>Trajectory</h2>

@@ -1,13 +1,17 @@
-"""Trajectory plot of a run: reference segments, the path driven, obstacles, waypoints, people paths."""
+"""Trajectory plot of a run: reference segments, the path driven, obstacles, waypoints, people paths,
+and the goals the planner moved (a goal inside an obstacle moves back along its line to a free point;
+the navigator notes it in the run summary's `notes`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
+from forestnav.report.notes import moved_goals
 from forestnav.sim.runner import RunResult
 
 
-def plot_trajectory(result: RunResult, path: Path, title: str | None = None) -> None:
+def trajectory_figure(result: RunResult, title: str | None = None) -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -43,7 +47,14 @@ def plot_trajectory(result: RunResult, path: Path, title: str | None = None) -> 
     tr = result.trace
     ax.plot(tr.x_m, tr.y_m, "-", color="tab:blue", lw=1.6, label="driven (true)")
     wx, wy = zip(*sc.waypoints, strict=True)
-    ax.plot(wx, wy, "o", color="tab:green", ms=7, label="waypoints")
+    ax.plot(wx, wy, "o", color="tab:green", ms=7, label="goals (numbered from 1)")
+    for k, (x, y) in enumerate(sc.waypoints):
+        ax.annotate(f"{k + 1}", (x, y), textcoords="offset points", xytext=(6, 6), fontsize=8, color="tab:green")
+    for mg in moved_goals(result.summary.get("notes") or ()):
+        (fx, fy), (tx, ty) = mg.from_xy_m, mg.to_xy_m
+        ax.annotate("", (tx, ty), (fx, fy), arrowprops={"arrowstyle": "->", "color": "tab:purple", "lw": 1.2})
+        ax.plot([tx], [ty], "X", color="tab:purple", ms=9, mec="k", mew=0.6, zorder=5,
+                label=f"goal {mg.goal} moved {mg.distance_m:.2f} m: {mg.reason}")  # fmt: skip
     ax.plot([sc.start.x_m], [sc.start.y_m], "s", color="k", ms=7, label="start")
     stops = [(x, y) for x, y, a in zip(tr.x_m, tr.y_m, tr.action, strict=True) if a == "stop"]
     if stops:
@@ -64,6 +75,13 @@ def plot_trajectory(result: RunResult, path: Path, title: str | None = None) -> 
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
+    return fig
+
+
+def plot_trajectory(result: RunResult, path: Path, title: str | None = None) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = trajectory_figure(result, title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     plt.close(fig)
