@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint typecheck unit clean
+.PHONY: demo test lint typecheck unit ros clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -33,7 +33,23 @@ typecheck: $(VENV)/.installed-test
 unit: $(VENV)/.installed-test
 	$(BIN)/python -m pytest
 
-test: lint typecheck unit
+# ROS 1 is built for Debian's /usr/bin/python3: its tests run in a venv made from it that sees the
+# system's rospy and message packages (--system-site-packages), with forestnav installed on top.
+ROS_PYTHON ?= /usr/bin/python3
+ROS_VENV ?= .venv-ros
+
+$(ROS_VENV)/.installed: pyproject.toml
+	$(ROS_PYTHON) -m venv --system-site-packages $(ROS_VENV)
+	$(ROS_VENV)/bin/python -m pip install --quiet -e '.[test]'
+	touch $@
+
+ros:
+	@if $(ROS_PYTHON) -c "import rospy" 2>/dev/null && command -v roscore >/dev/null; then \
+		$(MAKE) --no-print-directory $(ROS_VENV)/.installed && $(ROS_VENV)/bin/python -m pytest tests/ros; \
+	else echo "ros: skipped: no ROS 1 for $(ROS_PYTHON) (bash scripts/ci-setup.sh installs it)"; \
+		[ -z "$$CI" ] || { echo "ros: CI must run the ROS tests"; exit 1; }; fi
+
+test: lint typecheck unit ros
 
 clean:
-	rm -rf $(VENV) out .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(ROS_VENV) out .pytest_cache .mypy_cache .ruff_cache

@@ -67,12 +67,21 @@ def _on_sigterm() -> object:
     return signal.signal(signal.SIGTERM, _terminate)
 
 
+ROS_COMMANDS = ("ros", "ros-sim")  # their FROM:=TO arguments are ROS's (remappings, roslaunch's __name:=, __log:=)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    remaps: list[str] = []
+    if argv and argv[0] in ROS_COMMANDS:  # anywhere on the line, as roslaunch appends them after the options
+        remaps = [a for a in argv[1:] if ":=" in a]
+        argv = [a for a in argv if ":=" not in a]
     try:
         args = build_parser(argv).parse_args(argv)
     except SystemExit as done:  # a usage error (2, its line written) or --help/--version (0): a code, as below
         return done.code if isinstance(done.code, int) else 0
+    if remaps:
+        args.remap = remaps
     previous = _on_sigterm()
     try:
         return int(args._run(args))

@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from forestnav.core.types import Engage, EStop, LinkHealth, Measurement, MissionUpdate, TrackLevels
+from forestnav.core.types import Engage, EStop, GnssFix, LinkHealth, Measurement, MissionUpdate, TrackLevels
 from forestnav.navigator import Navigator, Tick
 
 ZERO_LEVELS = TrackLevels(0, 0)
@@ -89,6 +89,7 @@ class TickTiming:
     durations_s: list[float] = field(default_factory=list)
     jitter_s: list[float] = field(default_factory=list)  # |actual start - scheduled start|
     overruns: int = 0  # ticks that ended after the next one was due
+    fix_to_command_s: list[float] = field(default_factory=list)  # a GNSS fix's arrival to its tick's command sent
 
     def summary(self) -> dict[str, Any]:
         def pct(values: list[float], q: float) -> float | None:
@@ -104,6 +105,7 @@ class TickTiming:
             "tick_p99_ms": pct(self.durations_s, 99.0),
             "tick_max_ms": 1e3 * max(self.durations_s) if self.durations_s else None,
             "period_jitter_p99_ms": pct(self.jitter_s, 99.0),
+            "fix_to_command_p50_ms": pct(self.fix_to_command_s, 50.0),
         }
 
 
@@ -190,6 +192,10 @@ class ControlLoop:
         tick = self.navigator.step(now_s, measurements)
         levels = tick.levels if engaged else ZERO_LEVELS
         health = self.actuator.send(levels, now_s)
+        elapsed_s = time.perf_counter() - t_start
+        for m in measurements:  # a fix is stamped on arrival, on the loop's clock: how long it waited for a command
+            if type(m) is GnssFix:
+                self.timing.fix_to_command_s.append(now_s - m.t_s + elapsed_s)
         if health is not None:
             self.last_health = health
             self._carry.append(health)  # the link's health is an input of the next tick

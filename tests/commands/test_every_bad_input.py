@@ -191,7 +191,7 @@ GNSS_CASES: list[Case] = [
 RECORD_CASES: list[Case] = [
     ("replay missing", lambda f: ["replay", str(f.root / "nope.mcap")], "nope.mcap"),
     ("replay text", lambda f: ["replay", str(f.existing)], "existing.txt"),
-    ("replay a folder", lambda f: ["replay", str(f.root)], str("bad")),
+    ("replay a folder", lambda f: ["replay", str(f.root)], "bad"),
     ("replay a FIFO", lambda f: ["replay", str(f.fifo)], "fifo"),
     ("replay garbage", lambda f: ["replay", str(f.garbage)], "garbage.bin"),
     ("report missing", lambda f: ["report", str(f.root / "nope.mcap")], "nope.mcap"),

@@ -126,3 +126,15 @@ def test_sigterm_writes_the_summary_like_ctrl_c(tmp_path: Path) -> None:
     assert summary["completed"] is False and summary["distance_m"] > 1.0
     assert summary["error"].startswith("Terminated")
     assert (out / "trajectory.png").stat().st_size > 0
+
+
+def test_run_shows_a_bar_on_a_terminal_and_none_with_json(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
+    monkeypatch.setenv("COLUMNS", "100")  # tqdm draws nothing on a terminal zero columns wide
+    assert main(["run", str(SCENARIOS / "square.yaml")]) == 0
+    err = capsys.readouterr().err
+    assert "run:" in err and "sim s" in err  # a bar over simulated seconds
+    assert main(["run", str(SCENARIOS / "square.yaml"), "--json"]) == 0
+    assert capsys.readouterr().err == ""

@@ -96,7 +96,7 @@ def readiness(nav: Navigator, tick: Tick | None, now_s: float, profile: MachineP
 
 
 @dataclass
-class _StopLog:
+class StopLog:
     """Counts stops while RUNNING (as the simulator's summary does) and keeps the first events."""
 
     loop: ControlLoop | None = None
@@ -232,7 +232,7 @@ class DriveSession:
 
     def run(self) -> dict[str, Any]:
         handlers = self._install_signals()
-        stop_log = _StopLog()
+        stop_log = StopLog()
         error: BaseException | None = None
         try:
             self._open_devices()
@@ -374,7 +374,7 @@ class DriveSession:
 
     # ------------------------------------------------------------------ summary
 
-    def summary(self, stop_log: _StopLog) -> dict[str, Any]:
+    def summary(self, stop_log: StopLog) -> dict[str, Any]:
         loop = self.loop
         assert loop is not None
         nav = loop.navigator
