@@ -10,7 +10,7 @@
   <node name="forestnav_sim" pkg="forestnav" type="forestnav_ros_sim" output="screen" required="true"
         args="$(arg scenario) --seed $(arg seed) --speed $(arg speed)"/>
   <node name="forestnav" pkg="forestnav" type="forestnav_ros" output="screen"
-        args="--scenario $(arg scenario) --seed $(arg seed) --autostart"/>
+        args="--scenario $(arg scenario) --seed $(arg seed) --autostart --wait-for-recorder 20"/>
   <node name="record" pkg="rosbag" type="record" output="screen"
         args="-O $(arg bag) /gps/fix /imu/data /imu/mag /obstacles /people /cmd_vel /odom /forestnav/levels
               /forestnav/setup /forestnav/inputs /forestnav/decision /diagnostics"/>

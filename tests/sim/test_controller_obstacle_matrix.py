@@ -30,12 +30,7 @@ SEEDS = (1, 2)
 NOT_COMPLETABLE = {
     "planning/blocked_segment": "the goal is walled in: tests/planning checks the safe stop and its reason",
 }
-KNOWN_FAILURES = {
-    ("bang_bang", "three_obstacles_right", 2): (
-        "bang_bang wants to spin in place beside the third obstacle where there is no room to spin: "
-        "the supervisor holds it stopped until the time limit (23.7 m driven, 0/1 goals)"
-    ),
-}
+KNOWN_FAILURES: dict[tuple[str, str, int], str] = {}
 
 
 @cache

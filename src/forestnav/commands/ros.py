@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from forestnav.core.inputs import seed_arg
+from forestnav.core.inputs import number_arg, seed_arg
 
 NAME = "ros"
 HELP = "run the navigator as a ROS 1 node (same assembly and loop as drive; topics in forestnav.ros.node)"
@@ -19,6 +19,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--autostart", action="store_true", help="start as soon as every input is ready (no ~start call)")
     p.add_argument("--exit-when-done", action="store_true", help="end the node when the mission is done")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
+    p.add_argument("--wait-for-recorder", type=number_arg(0.0, 600.0), default=0.0, metavar="S",
+                   help="hold the first tick up to S s until a recorder (rosbag) hears the /forestnav topics")
     p.add_argument("remap", nargs="*", metavar="FROM:=TO", help="ROS remappings, e.g. gps/fix:=/duro/fix")
 
 
@@ -48,8 +50,10 @@ def run(args: argparse.Namespace) -> int:
     from forestnav.ros.node import ForestnavNode, NodeOptions, summary_line
 
     init_node(rospy, "forestnav", args.remap)
-    node = ForestnavNode(rospy, profile, mission, NodeOptions(autostart=args.autostart,
-                                                              exit_when_done=args.exit_when_done))  # fmt: skip
+    options = NodeOptions(
+        autostart=args.autostart, exit_when_done=args.exit_when_done, wait_for_recorder_s=args.wait_for_recorder
+    )
+    node = ForestnavNode(rospy, profile, mission, options)
     stop = threading.Event()
     try:
         while not rospy.is_shutdown() and not stop.is_set():

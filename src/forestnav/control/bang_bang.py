@@ -8,13 +8,23 @@ closing on the line, or pointing too far off the goal, sends it back to ROTATE. 
 band the target is the goal's bearing but never closer to parallel than `min_closing_rad`,
 so that a rotation always ends closing on the line (on a 30 m line the goal's bearing from
 10 cm off is 0.2° from parallel, and the tractor would drift on without returning).
+
+A rotation that stops turning is being held: the safety supervisor refuses a spin in place
+when an obstacle is inside the circle the corners sweep (`safety.supervisor.room_to_spin`),
+and the navigator resets the controller on every tick it is held, so neither the rotation
+nor `rotate_timeout_s` ever ends. After `STALL_S` without `STALL_TURN_RAD` of heading change
+the tractor creeps straight on, in the thesis's other state (a straight line, whose corridor
+the supervisor checks; an arc would swing the tail, unchecked, towards whatever refused the
+spin), for `CREEP_M` away from the obstacle beside it, then tries the spin again; a held
+creep tries the spin again too. This watch outlives `reset()`; it ends with the rotation or
+when the ticks stop being consecutive.
 """
 
 from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from forestnav.control.base import CONTROLLERS
 from forestnav.control.common import MotionConfig, RateLimiter, clamp, segment_frame, trapezoid_speed
@@ -41,9 +51,30 @@ class BangBangConfig:
             raise ValueError("band_m, max_yaw_rate_radps and max_yaw_rate_step_radps must be positive")
 
 
+# The held-rotation watch: fixed values rather than scenario keys, which would each need a docs/keys.md row.
+STALL_S = 1.0  # a spin (or creep) that has not progressed for this long is held by the supervisor
+STALL_TURN_RAD = math.radians(3.0)  # heading change that counts as the spin progressing (above the heading noise)
+STALL_MOVE_M = 0.05  # distance that counts as the creep progressing
+CREEP_M = 0.5  # a held spin creeps straight on this far before trying the spin again
+CREEP_SPEED_MPS = 0.25  # speed of the creep
+
+
 class _Mode(enum.Enum):
     ROTATE = "rotate"
     FORWARD = "forward"
+
+
+@dataclass(frozen=True)
+class _HeldWatch:
+    """When and where the current rotation last progressed, where its creep started (None: spinning),
+    and the tick it was last updated."""
+
+    t_s: float
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    creep_from: tuple[float, float] | None
+    seen_t_s: float
 
 
 @CONTROLLERS.register("bang_bang")
@@ -54,6 +85,7 @@ class BangBangController:
         self.motion = motion
         self.cfg = config or BangBangConfig()
         self._v = RateLimiter(motion.max_accel_mps2, motion.max_decel_mps2)
+        self._watch: _HeldWatch | None = None  # not cleared by reset(): a held spin is reset on every tick
         self.reset()
 
     def reset(self) -> None:
@@ -86,6 +118,9 @@ class BangBangController:
             self.mode = _Mode.FORWARD
         if self.mode is _Mode.ROTATE:
             self._rotate_s += dt_s
+            if self._held(state, dt_s):
+                self._w = 0.0
+                return Twist(clamp(self._v(CREEP_SPEED_MPS, dt_s), 0.0, CREEP_SPEED_MPS), 0.0)
             w_abs = clamp(abs(to_turn) * c.rotate_gain_per_s, c.min_yaw_rate_radps, c.max_yaw_rate_radps)
             w_target = math.copysign(w_abs, to_turn)
             # The thesis's growth limiter: at most one step up per tick, down at once.
@@ -95,5 +130,26 @@ class BangBangController:
                 self._w = w_target
             return Twist(self._v(0.0, dt_s), self._w)
         self._w = 0.0
+        self._watch = None
         v_target = min(trapezoid_speed(f.along_m, f.length_m, self.motion), reference.speed_limit_mps)
         return Twist(clamp(self._v(v_target, dt_s), 0.0, self.motion.cruise_speed_mps), 0.0)
+
+    def _held(self, state: State, dt_s: float) -> bool:
+        """Update the watch on the rotation; True while a held spin creeps on instead."""
+        w, p, t = self._watch, state.pose, state.t_s
+        here = (p.x_m, p.y_m)
+        if w is None or t - w.seen_t_s > 2.0 * dt_s:  # a new rotation, or the same after a gap (ALIGN)
+            w = _HeldWatch(t, *here, p.yaw_rad, None, t)
+        elif w.creep_from is None:
+            if abs(angle_diff(p.yaw_rad, w.yaw_rad)) >= STALL_TURN_RAD:
+                w = _HeldWatch(t, *here, p.yaw_rad, None, t)
+            elif t - w.t_s >= STALL_S:  # held: no room to spin here
+                w = _HeldWatch(t, *here, p.yaw_rad, here, t)
+        elif math.dist(here, w.creep_from) >= CREEP_M:
+            w = _HeldWatch(t, *here, p.yaw_rad, None, t)  # crept on: try the spin again
+        elif math.dist(here, (w.x_m, w.y_m)) >= STALL_MOVE_M:
+            w = _HeldWatch(t, *here, p.yaw_rad, w.creep_from, t)
+        elif t - w.t_s >= STALL_S:
+            w = _HeldWatch(t, *here, p.yaw_rad, None, t)  # the creep is held too: try the spin again
+        self._watch = replace(w, seen_t_s=t)
+        return w.creep_from is not None

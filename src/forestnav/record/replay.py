@@ -65,7 +65,8 @@ class RecordedRun:
     mission: MissionPlan
     start_xy: tuple[float, float] | None  # None: the first line starts at the estimate
     inputs: tuple[tuple[float, tuple[Measurement, ...]], ...]  # per tick: its time and its inputs, in order
-    decisions: tuple[TickDecision, ...]  # per tick; one fewer than inputs when the run died inside a tick
+    # per tick; one fewer than inputs when the run died inside a tick; None where a bag lost the tick's decision
+    decisions: tuple[TickDecision | None, ...]
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,10 @@ def _older(p: Path, what: str) -> RecordError:
     )
 
 
-def _setup(p: Path, meta: Mapping[str, str]) -> tuple[MachineProfile, MissionPlan, tuple[float, float] | None]:
+def setup_of(
+    p: str | Path, meta: Mapping[str, str]
+) -> tuple[MachineProfile, MissionPlan, tuple[float, float] | None]:
+    """The profile, mission and start a `forestnav.setup` mapping holds (an MCAP record's or a bag's); RecordError."""
     for key in ("profile", "mission", "start_xy"):
         if key not in meta:
             raise RecordError(f"{p}: the {S.SETUP_METADATA} metadata has no {key!r}")
@@ -146,7 +150,16 @@ def _setup(p: Path, meta: Mapping[str, str]) -> tuple[MachineProfile, MissionPla
     return profile, mission, start
 
 
-def _decision(k: int, state: Mapping[str, Any], command: Mapping[str, Any], safety: Mapping[str, Any]) -> TickDecision:
+def tick_inputs(msg: Any) -> tuple[float, tuple[Measurement, ...]]:
+    """One parsed `/navigator/inputs` message as its tick's time and measurements; KeyError, TypeError, ValueError."""
+    return float(msg["t_s"]), tuple(decode(m) for m in msg["inputs"])
+
+
+def recorded_decision(
+    k: int, state: Mapping[str, Any], command: Mapping[str, Any], safety: Mapping[str, Any]
+) -> TickDecision:
+    """Tick k's decision from its recorded state, command and safety messages; RecordError when malformed."""
+
     def num(v: Any) -> float | None:
         return None if v is None else float(v)
 
@@ -169,14 +182,13 @@ def load_run(path: str | Path) -> RecordedRun:
             raise _older(p, f"no {S.SETUP_METADATA} metadata")
         for _schema, channel, message in reader.iter_messages(topics=list(_TOPICS), log_time_order=False):
             raw[channel.topic].append(json.loads(message.data))  # file order: the order they were written
-    profile, mission, start = _setup(p, setup)
+    profile, mission, start = setup_of(p, setup)
     if not raw[S.T_INPUTS]:
         raise RecordError(f"{p}: no tick was recorded (no {S.T_INPUTS} messages): nothing to replay")
     inputs = []
     for k, msg in enumerate(raw[S.T_INPUTS]):
         try:
-            t_s = float(msg["t_s"])
-            ms = tuple(decode(m) for m in msg["inputs"])
+            t_s, ms = tick_inputs(msg)
         except (KeyError, TypeError, ValueError) as err:
             raise RecordError(f"{p}: tick {k}: cannot rebuild its inputs ({err})") from None
         inputs.append((t_s, ms))
@@ -186,7 +198,7 @@ def load_run(path: str | Path) -> RecordedRun:
         state = raw[S.T_STATE][k]
         if state.get("t_s") != inputs[k][0]:
             raise RecordError(f"{p}: tick {k}: decision at t {state.get('t_s')} s but inputs at t {inputs[k][0]} s")
-        decisions.append(_decision(k, state, raw[S.T_COMMAND][k], raw[S.T_SAFETY][k]))
+        decisions.append(recorded_decision(k, state, raw[S.T_COMMAND][k], raw[S.T_SAFETY][k]))
     return RecordedRun(p, profile, mission, start, tuple(inputs), tuple(decisions))
 
 
@@ -218,10 +230,11 @@ def replay_run(run: RecordedRun, *, profile: MachineProfile | None = None) -> Re
         except Exception as err:  # the replay's finding (the run may have died here too), not a failure of it
             error = f"tick {k} (t {t_s:.3f} s): {type(err).__name__}: {err}"
             break
-        if k >= len(recorded):
+        want = recorded[k] if k < len(recorded) else None
+        if want is None:
             continue
         compared += 1
-        want, got = recorded[k], TickDecision.of(tick)
+        got = TickDecision.of(tick)
         diff = {
             name: (getattr(want, name), getattr(got, name))
             for name in DECISION_FIELDS

@@ -215,16 +215,7 @@ class RunRecorder:
         """
         if self._setup_recorded:
             raise RecordError("the run's setup is recorded once; a new mission is an input (MissionUpdate)")
-        try:
-            start = None if start_xy is None else [float(start_xy[0]), float(start_xy[1])]
-            meta = {
-                "format": SETUP_FORMAT,
-                "profile": dump_yaml(profile_to_dict(profile)),
-                "mission": dump_yaml(mission_to_dict(mission)),
-                "start_xy": json.dumps(start, allow_nan=False),
-            }
-        except (TypeError, ValueError, yaml.YAMLError) as err:
-            raise RecordError(f"cannot record the run's setup: {err}") from None
+        meta = setup_metadata(profile, mission, start_xy)
         self._setup_recorded = True
         self._push((S.SETUP, meta))
 
@@ -320,6 +311,22 @@ class RunRecorder:
 
     def __exit__(self, exc_type: Any, exc: BaseException | None, tb: Any) -> None:
         self.close(error=exc)
+
+
+def setup_metadata(
+    profile: MachineProfile, mission: MissionPlan, start_xy: tuple[float, float] | None
+) -> dict[str, str]:
+    """The `forestnav.setup` mapping (format, profile, mission, start_xy texts); the ROS contract sends the same."""
+    try:
+        start = None if start_xy is None else [float(start_xy[0]), float(start_xy[1])]
+        return {
+            "format": SETUP_FORMAT,
+            "profile": dump_yaml(profile_to_dict(profile)),
+            "mission": dump_yaml(mission_to_dict(mission)),
+            "start_xy": json.dumps(start, allow_nan=False),
+        }
+    except (TypeError, ValueError, yaml.YAMLError) as err:
+        raise RecordError(f"cannot record the run's setup: {err}") from None
 
 
 def _jsonable(summary: dict[str, Any]) -> dict[str, Any]:

@@ -57,6 +57,7 @@ class NodeOptions:
     base_frame: str = "base_link"
     odom_frame: str = "odom"
     map_frame: str = "map"
+    wait_for_recorder_s: float = 0.0  # wait this long for subscribers to the contract topics (a rosbag record)
 
 
 @dataclass
@@ -154,7 +155,17 @@ class ForestnavNode:
         self._subscribe()
         self._services()
         self._publish_markers()
+        self._wait_for_recorder(options.wait_for_recorder_s)
         self.timer = rospy.Timer(rospy.Duration(1.0 / profile.control_rate_hz), self._on_timer)
+
+    def _wait_for_recorder(self, timeout_s: float) -> None:
+        """A bag replays only from its first tick: hold the first tick until a recorder hears every contract topic."""
+        import time
+
+        deadline = time.monotonic() + timeout_s
+        pubs = (self.pub_setup, self.pub_inputs, self.pub_decision)
+        while time.monotonic() < deadline and not all(p.get_num_connections() > 0 for p in pubs):
+            time.sleep(0.05)
 
     # ------------------------------------------------------------------ inputs
 
