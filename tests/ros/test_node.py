@@ -140,3 +140,36 @@ def test_a_missing_master_is_one_line_and_exit_2(tmp_path: Path) -> None:
                         "--mission", str(tmp_path / "mi.yaml")], env=env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and p.stderr.strip().splitlines() == [
         "forestnav: error: no ROS master at http://127.0.0.1:9: start roscore, or set ROS_MASTER_URI"]
+
+
+def _operate(m: Master) -> None:
+    m.run("rosservice", "call", "/forestnav/start")
+    time.sleep(8.0 / SPEED)
+    diag = m.run("rostopic", "echo", "-n", "1", "/diagnostics")
+    (m.home / "diagnostics.txt").write_text(diag.stdout)
+    m.run("rosservice", "call", "/forestnav/pause")
+    time.sleep(2.0)
+    m.run("rostopic", "pub", "-1", "/forestnav/mission", "geometry_msgs/PoseArray",
+          "{header: {frame_id: map}, poses: [{position: {x: 12.0, y: 2.0}}]}")  # fmt: skip
+    m.run("rosservice", "call", "/forestnav/start")
+
+
+def test_start_pause_and_a_new_mission_from_a_pose_array(roscore: Master) -> None:
+    roscore.set_param("/use_sim_time", True)
+    docs = roscore.home / "docs"
+    sim = roscore.start("ros-sim", str(SCENARIOS / "hil" / "line.yaml"), "--speed", str(SPEED), "--out-dir", str(docs))
+    assert sim.stdout is not None and sim.stdout.readline().startswith("{")
+    node = roscore.start("ros", "--machine", str(docs / "machine.yaml"), "--mission", str(docs / "mission.yaml"),
+                         "--exit-when-done", "--json")  # fmt: skip
+    time.sleep(6.0)  # READY, waiting for ~start
+    _operate(roscore)
+    out, err = node.communicate(timeout=240)
+    assert node.returncode == 0, err[-3000:]
+    sim.terminate()
+    sim.communicate(timeout=60)
+    s = last_json(out)
+    states = [t["state"] for t in s["transitions"]]
+    assert states[:3] == ["waiting", "ready", "running"] and "paused" in states and states[-1] == "done", states
+    assert s["goals_total"] == 1 and s["completed"] is True  # the new mission's one goal, from where it paused
+    diag = (roscore.home / "diagnostics.txt").read_text()
+    assert "forestnav: navigator" in diag and "age_s.gps/fix" in diag and "running" in diag
