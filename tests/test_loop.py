@@ -343,7 +343,29 @@ def test_tick_timing_percentiles_are_nearest_rank() -> None:
     assert small["tick_p50_ms"] == pytest.approx(2.0)  # rank 2 of 4, not the mean of ranks 2 and 3
     empty = TickTiming().summary()
     assert empty == {"ticks": 0, "overruns": 0, "tick_p50_ms": None, "tick_p99_ms": None, "tick_max_ms": None,
-                     "period_jitter_p99_ms": None}
+                     "period_jitter_p99_ms": None, "fix_to_command_p50_ms": None}
+    fixes = TickTiming(fix_to_command_s=[0.030, 0.010, 0.020]).summary()
+    assert fixes["fix_to_command_p50_ms"] == pytest.approx(20.0)
+
+
+def test_a_fix_waits_from_its_arrival_to_its_tick_s_command() -> None:
+    from forestnav.core.types import FixMode, GnssFix
+
+    class Once:
+        def __init__(self) -> None:
+            self.sent = False
+
+        def poll(self, now_s: float) -> list[GnssFix]:
+            if self.sent:
+                return []
+            self.sent = True
+            return [GnssFix(now_s - 0.03, 40.2, -8.41, 0.0, FixMode.RTK_FIXED, 0.02)]  # arrived 30 ms before the tick
+
+    nav, _ = navigator()
+    loop = ControlLoop(nav, sources=[Once()], actuator=ScriptedActuator())
+    loop.step(1.0)
+    loop.step(1.05)
+    assert len(loop.timing.fix_to_command_s) == 1 and 0.03 <= loop.timing.fix_to_command_s[0] < 0.2
 
 
 class FakeClock:
