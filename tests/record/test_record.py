@@ -188,9 +188,9 @@ def test_a_run_that_fails_halfway_still_leaves_a_readable_record(tmp_path: Path)
 
 
 def _start_cli(tmp_path: Path, out: Path) -> subprocess.Popen[bytes]:
-    # complex.yaml without a planner waits at its first obstacle until its limit, here made 20000 s (~100 s of
+    # complex.yaml without a planner waits at its first obstacle until its limit, here made 2400 s (~12 s of
     # wall time): on a loaded machine the 600 s of the file (3 s) could end before the signal is sent
-    text = (ROOT / "scenarios" / "complex.yaml").read_text().replace("duration_limit_s: 600", "duration_limit_s: 20000")
+    text = (ROOT / "scenarios" / "complex.yaml").read_text().replace("duration_limit_s: 600", "duration_limit_s: 2400")
     scenario = str(tmp_path / "complex_long.yaml")
     Path(scenario).write_text(text)
     return subprocess.Popen(

@@ -29,9 +29,8 @@ from forestnav.config.documents import dump_yaml
 from forestnav.config.mission import mission_to_dict
 from forestnav.config.profile import profile_to_dict
 from forestnav.core.types import GnssFix, Imu, MagField, ObstacleBoxes, PersonDetections, TrackLevels, Twist
-from forestnav.metrics import finite_or_none
 from forestnav.ros.convert import navsat_status, quaternion_z
-from forestnav.sim.machine import STILL_AFTER_LAST_GOAL_S, TruthReferee
+from forestnav.sim.machine import TruthReferee
 from forestnav.sim.plant import SimulatedPlant
 from forestnav.sim.runner import run_profile
 from forestnav.sim.scenario import PHYSICS_RATE_HZ, Scenario
@@ -203,12 +202,9 @@ class RosSimMachine:
                 if delay > 0:
                     time.sleep(delay)
                 self.step()
-                t = self.plant.t_s
-                if self.referee.finished(t):
-                    self.ended_by = f"stood still for {STILL_AFTER_LAST_GOAL_S:g} s after the last goal"
-                    break
-                if t >= limit:
-                    self.ended_by = "duration limit"
+                why = self.referee.finished_why(self.plant.t_s, limit)
+                if why is not None:
+                    self.ended_by = why
                     break
             else:
                 self.ended_by = "signal"
@@ -217,17 +213,9 @@ class RosSimMachine:
         return self.summary()
 
     def summary(self) -> dict[str, Any]:
-        r, p = self.referee, self.profile
         return {
-            "scenario": self.scenario.name, "controller": p.controller, "planner": p.planner,
-            "estimator": p.estimator, "seed": self.seed, "completed": r.goal == r.goals_total,
-            "goals_reached": r.goal, "goals_total": r.goals_total, "collisions": r.collisions,
-            "min_clearance_m": finite_or_none(r.min_clearance_m) if self.plant.world.obstacles else None,
-            **r.cte_summary(), "distance_m": r.distance_m, "sim_time_s": self.plant.t_s,
-            "wall_time_s": self.wall_s, "min_person_distance_m": finite_or_none(r.min_person_m),
-            "unsafe_events": r.unsafe_events, "stops": {}, "standstills": r.standstills,
+            **self.referee.summary(self.scenario, self.seed, self.wall_s, self.ended_by),
             "watchdog_trips": self.watchdog_trips, "commands": self.commands, "drive": self.drive,
-            "ended_by": self.ended_by, "notes": [],
         }  # fmt: skip
 
 

@@ -208,6 +208,38 @@ class TruthReferee:
     def cte_summary(self) -> dict[str, float | None]:
         return cte_summary(self.cte_m)
 
+    def finished_why(self, t_s: float, limit_s: float) -> str | None:
+        """Why a real-time run is over at `t_s` (None: it goes on)."""
+        if self.finished(t_s):
+            return f"stood still for {STILL_AFTER_LAST_GOAL_S:g} s after the last goal"
+        return "duration limit" if t_s >= limit_s else None
+
+    def summary(self, scenario: Scenario, seed: int, wall_s: float, ended_by: str) -> dict[str, Any]:
+        """The keys of `forestnav run --json`, from the truth (the stops are the navigator's to tell)."""
+        p = self.profile
+        return {
+            "scenario": scenario.name,
+            "controller": p.controller,
+            "planner": p.planner,
+            "estimator": p.estimator,
+            "seed": seed,
+            "completed": self.goal == self.goals_total,
+            "goals_reached": self.goal,
+            "goals_total": self.goals_total,
+            "collisions": self.collisions,
+            "min_clearance_m": finite_or_none(self.min_clearance_m) if self.plant.world.obstacles else None,
+            **self.cte_summary(),
+            "distance_m": self.distance_m,
+            "sim_time_s": self.plant.t_s,
+            "wall_time_s": wall_s,
+            "min_person_distance_m": finite_or_none(self.min_person_m),
+            "unsafe_events": self.unsafe_events,
+            "stops": {},  # the truth does not know why the machine stopped: the navigator's summary does
+            "standstills": self.standstills,
+            "ended_by": ended_by,
+            "notes": [],
+        }
+
 
 class SimulatedMachine:
     """Everything on the far side of the cable and the receiver's port. `serve()` runs it in real time."""
@@ -374,12 +406,9 @@ class SimulatedMachine:
                 clock.sleep_until(target)
                 while self.plant.step_index * dt <= clock.now() - start - dt:  # catch up after a stall
                     self.step()
-                t = self.plant.t_s
-                if self.referee.finished(t):
-                    self.ended_by = f"stood still for {STILL_AFTER_LAST_GOAL_S:g} s after the last goal"
-                    break
-                if t >= limit:
-                    self.ended_by = "duration limit"
+                why = self.referee.finished_why(self.plant.t_s, limit)
+                if why is not None:
+                    self.ended_by = why
                     break
             else:
                 self.ended_by = "signal"
@@ -389,35 +418,14 @@ class SimulatedMachine:
         return self.summary()
 
     def summary(self) -> dict[str, Any]:
-        r = self.referee
-        p = self.profile
         return {
-            "scenario": self.scenario.name,
-            "controller": p.controller,
-            "planner": p.planner,
-            "estimator": p.estimator,
-            "seed": self.seed,
-            "completed": r.goal == r.goals_total,
-            "goals_reached": r.goal,
-            "goals_total": r.goals_total,
-            "collisions": r.collisions,
-            "min_clearance_m": finite_or_none(r.min_clearance_m) if self.plant.world.obstacles else None,
-            **r.cte_summary(),
-            "distance_m": r.distance_m,
-            "sim_time_s": self.plant.t_s,
-            "wall_time_s": self.wall_s,
-            "min_person_distance_m": finite_or_none(r.min_person_m),
-            "unsafe_events": r.unsafe_events,
-            "stops": {},  # the truth does not know why the machine stopped: drive's summary does
-            "standstills": r.standstills,
+            **self.referee.summary(self.scenario, self.seed, self.wall_s, self.ended_by),
             "gnss_format": self.gnss_format,
             "watchdog_trips": self.emulator.watchdog_trips,
             "watchdog_events": self.watchdog_events,
             "mcu_frames": self.emulator.counters().rx_ok,
             "link_bytes_lost": self.link_bytes_lost,
             "connections": {s.name: s.connections for s in self._servers()},
-            "ended_by": self.ended_by,
-            "notes": [],
         }
 
     def _servers(self) -> list[LoopbackServer]:
