@@ -58,6 +58,9 @@ def ros_run(
     if bag is not None:
         bag.send_signal(2)  # SIGINT: rosbag closes the bag
         bag.wait(30)
+        deadline = time.monotonic() + 30.0  # the wrapper may exit before its recorder renames run.bag.active
+        while not (master.home / "run.bag").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
     assert node.returncode == 0, node_err[-3000:]
     assert sim.returncode == 0, sim_err[-3000:]
     return RosRun(last_json(sim_out), last_json(node_out), node_err, master.home)
