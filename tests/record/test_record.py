@@ -188,13 +188,12 @@ def test_a_run_that_fails_halfway_still_leaves_a_readable_record(tmp_path: Path)
 
 
 def _start_cli(tmp_path: Path, out: Path) -> subprocess.Popen[bytes]:
-    # complex.yaml without a planner waits at its first obstacle until its limit, here made 2400 s (~12 s of
-    # wall time): on a loaded machine the 600 s of the file (3 s) could end before the signal is sent
-    text = (ROOT / "scenarios" / "complex.yaml").read_text().replace("duration_limit_s: 600", "duration_limit_s: 2400")
-    scenario = str(tmp_path / "complex_long.yaml")
-    Path(scenario).write_text(text)
+    # complex.yaml without a planner waits at its first obstacle until its 600 s limit, paced by the dashboard at
+    # 40x real time (15 s): unpaced, a cold start's record writer may reach the disk only after the run has ended
+    scenario = str(ROOT / "scenarios" / "complex.yaml")
     return subprocess.Popen(
-        [sys.executable, "-m", "forestnav.cli", "run", scenario, "--planner", "straight", "--record", str(out)],
+        [sys.executable, "-m", "forestnav.cli", "run", scenario, "--planner", "straight", "--record", str(out),
+         "--dashboard", "--port", "0", "--speed", "40"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         cwd=tmp_path,
