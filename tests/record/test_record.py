@@ -189,7 +189,7 @@ def test_a_run_that_fails_halfway_still_leaves_a_readable_record(tmp_path: Path)
 
 def _start_cli(tmp_path: Path, out: Path) -> subprocess.Popen[bytes]:
     # complex.yaml without a planner waits at its first obstacle until its 600 s limit, paced by the dashboard at
-    # 40x real time (15 s): unpaced, a cold start's record writer may reach the disk only after the run has ended
+    # 40x real time (15 s), so the signal always finds the run going
     scenario = str(ROOT / "scenarios" / "complex.yaml")
     return subprocess.Popen(
         [sys.executable, "-m", "forestnav.cli", "run", scenario, "--planner", "straight", "--record", str(out),
@@ -197,6 +197,9 @@ def _start_cli(tmp_path: Path, out: Path) -> subprocess.Popen[bytes]:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         cwd=tmp_path,
+        # a test run started in the background by a script inherits SIGINT ignored, and Python then never turns
+        # it into KeyboardInterrupt: the child gets the default back, as a terminal's Ctrl-C would find it
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 
