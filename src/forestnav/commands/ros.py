@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
 
     init_node(rospy, "forestnav", args.remap)
     options = NodeOptions(
-        autostart=args.autostart, exit_when_done=args.exit_when_done, wait_for_recorder_s=args.wait_for_recorder
+        autostart=args.autostart, wait_for_recorder_s=args.wait_for_recorder
     )
     node = ForestnavNode(rospy, profile, mission, options)
     stop = threading.Event()

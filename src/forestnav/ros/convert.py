@@ -128,6 +128,17 @@ def yaw_of(q: Any) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
+def _forward_offset_m(frame_id: str, sensor_frames: tuple[str, ...], base_frames: tuple[str, ...],
+                     sensor_fwd_m: float) -> float | None:
+    """What to add to x to be in the sensor's frame: 0 in it, minus its mount in the base frame, None otherwise."""
+    frame = str(frame_id).lstrip("/")
+    if frame in sensor_frames:
+        return 0.0
+    if frame in base_frames:
+        return -sensor_fwd_m
+    return None
+
+
 def markers(
     msg: Any, t_s: float, lidar_frames: tuple[str, ...], base_frames: tuple[str, ...], lidar_fwd_m: float
 ) -> tuple[ObstacleBoxes | None, dict[str, int]]:
@@ -153,12 +164,8 @@ def markers(
         if int(m.type) != MARKER_CUBE:
             skip("not_cube")
             continue
-        frame = str(m.header.frame_id).lstrip("/")
-        if frame in lidar_frames:
-            dx = 0.0
-        elif frame in base_frames:
-            dx = -lidar_fwd_m
-        else:
+        dx = _forward_offset_m(m.header.frame_id, lidar_frames, base_frames, lidar_fwd_m)
+        if dx is None:
             skip("wrong_frame")
             continue
         p, s = m.pose.position, m.scale
@@ -180,12 +187,8 @@ def people(
     msg: Any, t_s: float, camera_frames: tuple[str, ...], base_frames: tuple[str, ...], camera_fwd_m: float
 ) -> PersonDetections | Rejected:
     """A PoseArray of people as PersonDetections in the camera frame (the navigator moves them to the body)."""
-    frame = str(msg.header.frame_id).lstrip("/")
-    if frame in camera_frames:
-        dx = 0.0
-    elif frame in base_frames:
-        dx = -camera_fwd_m
-    else:
+    dx = _forward_offset_m(msg.header.frame_id, camera_frames, base_frames, camera_fwd_m)
+    if dx is None:
         return Rejected("wrong_frame")
     out = []
     for pose in msg.poses:

@@ -49,7 +49,6 @@ class NodeOptions:
     """What the command line and the ROS parameters set (frames: the accepted frame_ids per input)."""
 
     autostart: bool = False
-    exit_when_done: bool = False
     gnss_frames: tuple[str, ...] = ()  # () accepts any frame (a receiver's frame says little)
     imu_frames: tuple[str, ...] = ("imu_link", "imu", "base_link")
     lidar_frames: tuple[str, ...] = ("velodyne", "lidar", "lidar_link")
