@@ -7,7 +7,7 @@ is never a second wiring to drift from the first.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from forestnav.config.mission import MissionPlan
 from forestnav.config.profile import MachineProfile
@@ -16,6 +16,9 @@ from forestnav.estimation.base import ESTIMATORS, Estimator, EstimatorSetup
 from forestnav.navigator import Geometry, Navigator
 from forestnav.planning.base import PLANNERS, Planner
 from forestnav.plugins import load_plugins
+
+if TYPE_CHECKING:
+    from forestnav.perception.stage import Perception
 
 MAP_FREE_PLANNERS = ("straight",)
 
@@ -102,3 +105,11 @@ def assemble(
         geofence=mission.geofence,
         world_map=build_world_map(profile, center),
     )
+
+
+def build_perception(profile: MachineProfile) -> Perception:
+    """The loop's perception stage for this machine: its pipelines' settings and the sensors' mounts."""
+    from forestnav.perception.stage import Perception, PerceptionSettings
+
+    p, m, g = profile.perception, profile.mounts, profile.geometry
+    return Perception(PerceptionSettings(p.lidar, p.people, p.camera, m.lidar, m.camera, g.length_m, g.width_m))

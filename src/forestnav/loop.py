@@ -1,6 +1,7 @@
 """The one control loop: sources -> Navigator.step -> actuator -> sinks, on a clock it is given.
 
-`ControlLoop.step(now_s)` is one tick. It drains every source, merges the e-stop inputs into one
+`ControlLoop.step(now_s)` is one tick. It drains every source, turns raw point clouds and camera
+frames into boxes and people (the perception stage, when it has one), merges the e-stop inputs into one
 `EStop`, hands the tick's measurements to the sinks (recorders), steps the navigator, sends the
 levels to the actuator (zero unless the runtime is RUNNING), feeds the actuator's link health back
 as an input of the next tick, and hands the Tick to the sinks. It holds no thread and reads no
@@ -23,7 +24,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from forestnav.core.types import Engage, EStop, GnssFix, LinkHealth, Measurement, MissionUpdate, TrackLevels
+from forestnav.core.types import Engage, EStop, GnssFix, LinkHealth, Measurement, MissionUpdate, State, TrackLevels
 from forestnav.navigator import Navigator, Tick
 
 ZERO_LEVELS = TrackLevels(0, 0)
@@ -41,6 +42,12 @@ class Actuator(Protocol):
     def send(self, levels: TrackLevels, now_s: float) -> LinkHealth | None:
         """Apply the levels; the link's health after sending (None: no link to supervise)."""
         ...
+
+
+class Perception(Protocol):
+    """Raw sensor data to the navigator's inputs (forestnav.perception.stage.Perception)."""
+
+    def process(self, now_s: float, measurements: list[Measurement], state: State | None) -> list[Measurement]: ...
 
 
 class Sink(Protocol):
@@ -122,8 +129,10 @@ class ControlLoop:
         estops: Sequence[EStopInput] = (),
         state: RunState = RunState.RUNNING,
         t0_s: float = 0.0,
+        perception: Perception | None = None,
     ) -> None:
         self.navigator = navigator
+        self.perception = perception
         self.sources = list(sources)
         self.actuator = actuator
         self.sinks = list(sinks)
@@ -182,6 +191,9 @@ class ControlLoop:
             measurements.append(Engage(now_s, engaged))
         for source in self.sources:
             measurements.extend(source.poll(now_s))
+        if self.perception is not None:  # with the last tick's estimate: the sensor's pose for tracking
+            last = self.last_tick
+            measurements = self.perception.process(now_s, measurements, last.state if last is not None else None)
         pressed = reset = False
         for estop in self.estops:
             p, r = estop(now_s)

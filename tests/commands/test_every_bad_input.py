@@ -50,6 +50,23 @@ class Files:
         self.objects = root / "objects.npy"
         self.count = 0
 
+    def wrong_onnx(self) -> Path:
+        """An ONNX model that loads and runs but whose output (1, 7) is no YOLO head."""
+        import onnx
+        from onnx import TensorProto, helper, numpy_helper
+
+        path = self.root / "wrong.onnx"
+        if not path.exists():
+            row = numpy_helper.from_array(np.zeros((1, 7), np.float32))
+            nodes = [helper.make_node("ReduceMax", ["images"], ["peak"], keepdims=0),
+                     helper.make_node("Constant", [], ["row"], value=row),
+                     helper.make_node("Add", ["row", "peak"], ["output0"])]
+            graph = helper.make_graph(nodes, "wrong", [helper.make_tensor_value_info("images", TensorProto.FLOAT,
+                                                                                     [1, 3, 64, 64])],
+                                      [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 7])])
+            onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)], ir_version=8), str(path))
+        return path
+
     def text(self, name: str, content: str) -> Path:
         p = self.root / name
         p.write_text(content, encoding="utf-8")
@@ -79,6 +96,13 @@ RUN_CASES: list[Case] = [
     ("seed -1", lambda f: ["run", SQUARE, "--seed", "-1"], "argument --seed: a seed is an integer in 0..2**63-1"),
     ("seed 2**64", lambda f: ["run", SQUARE, "--seed", str(2**64)], "argument --seed"),
     ("seed word", lambda f: ["run", SQUARE, "--seed", "one"], "argument --seed"),
+    ("perception unknown", lambda f: ["run", SQUARE, "--perception", "radar"], "argument --perception"),
+    ("lidar model unknown", _run("sensors: {lidar: {model: hdl64}}\n"), "model must be one of oracle, vlp16"),
+    ("camera model unknown", _run("sensors: {people: {model: zed}}\n"), "model must be one of oracle, d435"),
+    ("vlp16 dropout 2", _run("sensors: {lidar: {model: vlp16, vlp16: {dropout_probability: 2}}}\n"),
+     "dropout_probability must be in [0, 1]"),
+    ("obstacle height 0", _run("obstacles: [{shape: circle, x: 9, y: 9, radius: 0.3, height: 0}]\n"),
+     "obstacles[0].height: expected a positive number"),
     ("seed in file -3", _run("seed: -3\n"), "seed: expected a seed in [0, 2**63)"),
     ("seed in file 1.5", _run("seed: 1.5\n"), "seed: expected an integer"),
     ("400-digit waypoint", _run("", BASE.replace("[[5, 0]]", f"[[{BIG_INT}, 0]]")), "waypoints[0][0]"),
@@ -223,6 +247,21 @@ DRIVE_CASES: list[Case] = [
                                   "--gnss-format", "ubx"], "argument --gnss-format"),
     ("machine rate 1e6", lambda f: ["drive", "--machine", str(f.text("fast.yaml", "name: m\ncontrol_rate_hz: 1e6\n")),
                                     "--mission", str(f.mission), "--dry-run"], "control_rate_hz"),
+    ("person model missing", lambda f: ["drive", "--machine", str(f.machine), "--mission", str(f.mission),
+                                        "--dry-run", "--person-model", str(f.root / "no.onnx")], "file not found"),
+    ("person model not ONNX", lambda f: ["drive", "--machine", str(f.machine), "--mission", str(f.mission),
+                                         "--dry-run", "--person-model", str(f.garbage)], "garbage.bin"),
+    ("person model wrong output", lambda f: ["drive", "--machine", str(f.machine), "--mission", str(f.mission),
+                                             "--dry-run", "--person-model", str(f.wrong_onnx())], "(1, 7)"),
+    ("lidar and obstacles both", lambda f: ["drive", "--machine", str(f.machine), "--mission",
+                                            str(f.text("datum.yaml", MISSION + "datum: {lat: 40.2, lon: -8.4}\n")),
+                                            "--dry-run", "--gnss", "tcp://127.0.0.1:9", "--obstacles",
+                                            "tcp://127.0.0.1:9", "--lidar", "udp://0.0.0.0:2368", "--people",
+                                            "tcp://127.0.0.1:9"], "devices.obstacles and devices.lidar both set"),
+    ("machine lidar mount in perception",
+     lambda f: ["drive", "--machine", str(f.text("pm.yaml", "name: m\nperception: {lidar: {mount: {}}}\n")),
+                "--mission", str(f.mission), "--dry-run"],
+     "perception.lidar.mount: set it as mounts.lidar"),
 ]
 
 SIM_MACHINE_CASES: list[Case] = [

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import textwrap
 from pathlib import Path
 
@@ -58,6 +59,10 @@ grid: {resolution_m: 0.2, safety_margin_m: 0.6}
 devices: {gnss: "tcp://10.0.0.2:55555", gnss_format: nmea, imu: "tcp://10.0.0.2:55556", port: /dev/ttyACM0}
 link: {link_timeout_s: 0.4}
 startup: {wait_timeout_s: 30, required_fix: rtk_float}
+perception:
+  lidar: {max_range_m: 25, tracking: {confirm_hits: 3, confirm_window: 4}}
+  camera: {width_px: 640, height_px: 480, fx_px: 380.5}
+  people: {detector: hog, max_range_m: 8}
 """
 
 
@@ -99,6 +104,9 @@ def test_a_profile_file_with_every_section_loads_each_one(tmp_path: Path) -> Non
     assert p.mission.goal_tolerance_m == 0.1
     assert (p.safety.person_stop_radius_m, p.safety.float_stop_after_s) == (6.0, 10.0)
     assert p.control_rate_hz == 10.0
+    assert p.perception.lidar.max_range_m == 25 and p.perception.lidar.tracking.confirm_hits == 3
+    assert (p.perception.camera.width_px, p.perception.camera.f_u_px) == (640, 380.5)
+    assert (p.perception.people.detector, p.perception.people.max_range_m) == ("hog", 8)
     assert (p.controller, p.planner, p.estimator) == ("stanley", "astar", "gnss_compass")
     assert p.controllers["stanley"].gain_k_per_s == 4.0
     assert p.planners["astar"].weights == (1.0, 0.0, 0.0)
@@ -362,3 +370,16 @@ def test_an_estimators_antenna_baseline_offset_is_refused_pointing_to_the_mounts
         parse_profile("name: m\nestimators: {ekf: {gnss_heading_offset_deg: 90}}\n")
     assert exc.value.key_path == "estimators.ekf.gnss_heading_offset_deg"
     assert "mounts.gnss_heading_offset_deg" in exc.value.problem
+
+
+@pytest.mark.parametrize(("key", "where"), [("mount", "mounts.lidar"), ("machine_length_m", "geometry.length_m")])
+def test_the_lidar_mount_and_footprint_are_refused_in_its_section(tmp_path: Path, key: str, where: str) -> None:
+    text = f"name: m\nperception: {{lidar: {{{key}: 1.0}}}}\n"
+    with pytest.raises(ScenarioError, match=rf"perception\.lidar\.{key}: set it as {re.escape(where)}"):
+        load_profile(write(tmp_path / "machine.yaml", text))
+
+
+def test_a_profile_with_perception_settings_round_trips() -> None:
+    p = profile_from_mapping(yaml.safe_load(FULL), "full.yaml")
+    again = profile_from_mapping(profile_to_dict(p), "again.yaml")
+    assert again.perception == p.perception

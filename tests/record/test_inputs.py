@@ -29,7 +29,7 @@ from forestnav.core.types import (
     PersonDetections,
 )
 from forestnav.record import sink as S
-from forestnav.record.inputs import ENCODERS, decode
+from forestnav.record.inputs import ENCODERS, RAW_TYPES, decode
 from forestnav.record.reader import open_record, read_record
 from forestnav.record.writer import RunRecorder
 
@@ -81,7 +81,8 @@ def recorded_inputs(path: Path) -> list[tuple[float, list[Any]]]:
 
 
 def test_every_measurement_type_has_an_encoder() -> None:
-    assert set(typing.get_args(Measurement)) == set(ENCODERS)
+    assert set(typing.get_args(Measurement)) - RAW_TYPES == set(ENCODERS)
+    assert not RAW_TYPES & set(ENCODERS)  # clouds and depth frames are not inputs: their boxes and people are
     assert {type(m) for m in EVERY_TYPE} == set(ENCODERS)
 
 

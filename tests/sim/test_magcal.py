@@ -42,8 +42,10 @@ def test_the_two_commands_reproduce_the_packaged_calibration(
     assert "800 samples written to s.csv" in capsys.readouterr().err
     made = yaml.safe_load((tmp_path / "mag.yaml").read_text())["magnetometer"]
     packaged = yaml.safe_load(PACKAGED.read_text())["magnetometer"]
-    np.testing.assert_allclose(made["hard_iron"], packaged["hard_iron"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(made["soft_iron"], packaged["soft_iron"], rtol=0, atol=1e-9)
+    # to 1e-5 uT (and 1e-6 in the matrix): the fit reads back up to 2e-6 uT apart between
+    # NumPy/LAPACK builds (numpy 2.4.6 with scipy 1.17.1: 1.6e-6 uT on the hard iron); the noise is 0.4 uT
+    np.testing.assert_allclose(made["hard_iron"], packaged["hard_iron"], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(made["soft_iron"], packaged["soft_iron"], rtol=0, atol=1e-6)
     assert (made["field_norm_ut"], made["n_points"], made["method"]) == (44.0, 800, "lsq")
 
 

@@ -24,6 +24,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", help="the microcontroller's serial port (or a pyserial URL)")
     p.add_argument("--obstacles", help="LiDAR boxes source, tcp://host:port (JSON lines, docs/detections.md)")
     p.add_argument("--people", help="person detections source, tcp://host:port (JSON lines)")
+    p.add_argument("--lidar", help="a VLP-16 instead of --obstacles: udp://HOST:PORT (udp://0.0.0.0:2368) or a .pcap"
+                   " capture to replay; its point clouds become boxes in forestnav's perception")
+    p.add_argument("--camera", help="a depth camera instead of --people: realsense:// (the first), realsense://SERIAL"
+                   " (the realsense extra), or a folder of .npz frames to replay")
+    p.add_argument("--person-model", metavar="FILE.onnx", type=Path,
+                   help="a YOLOv5/v8 person model for the camera (ONNX Runtime) instead of OpenCV's HOG detector")
     p.add_argument("--record", type=Path, metavar="FILE.mcap", help="record the run to an MCAP file")
     p.add_argument("--dashboard", action="store_true", help="serve the live view with E-STOP, START and PAUSE")
     p.add_argument("--host", default="127.0.0.1", help="with --dashboard: address to bind (default 127.0.0.1)")
@@ -49,9 +55,20 @@ def run(args: argparse.Namespace) -> int:
         from forestnav.core.inputs import check_out_file
 
         check_out_file(args.record, "--record")  # before the machine moves, not when the record opens
-    overrides = {k: getattr(args, k) for k in ("gnss", "gnss_format", "imu", "port", "obstacles", "people")}
+    keys = ("gnss", "gnss_format", "imu", "port", "obstacles", "people", "lidar", "camera")
+    overrides = {k: getattr(args, k) for k in keys}
     devices = dataclasses.replace(profile.devices, **{k: v for k, v in overrides.items() if v is not None})
     profile = dataclasses.replace(profile, devices=devices)
+    if args.person_model is not None:
+        from forestnav.core.inputs import check_input_file
+
+        check_input_file(args.person_model, "--person-model")
+        people = dataclasses.replace(profile.perception.people, detector="onnx_yolo",
+                                     model_path=str(args.person_model))
+        profile = dataclasses.replace(profile, perception=dataclasses.replace(profile.perception, people=people))
+        from forestnav.perception.people import DETECTORS
+
+        DETECTORS.create("onnx_yolo", people)  # loaded and run once now: a bad model is refused before any device
     options = DriveOptions(
         dry_run=args.dry_run, autostart=args.autostart, record=args.record, dashboard=args.dashboard,
         host=args.host, port=args.dashboard_port,

@@ -14,12 +14,21 @@ NAME = "run"
 HELP = "run a scenario in the simulator and print its summary"
 
 
+PERCEPTION_MODES = ("oracle", "pointcloud", "camera", "sensors")
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--controller", help="path-tracking controller (overrides the scenario's)")
     p.add_argument("--planner", help="obstacle planner (overrides the scenario's)")
     p.add_argument("--seed", type=seed_arg, help="random seed, 0..2**63-1 (overrides the scenario's)")
     p.add_argument("--out", type=Path, help="directory for summary.json and trajectory.png")
+    p.add_argument(
+        "--perception",
+        choices=PERCEPTION_MODES,
+        help="what the navigator perceives from: the box and person oracles, VLP-16 point clouds, D435 depth"
+        " frames, or both sensors (overrides the scenario's sensors.lidar.model and sensors.people.model)",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
     p.add_argument("--record", type=Path, metavar="FILE.mcap", help="record the run to an MCAP file")
     p.add_argument("--dashboard", action="store_true", help="serve a live view of the run in a web page")
@@ -86,6 +95,10 @@ def run(args: argparse.Namespace) -> int:
     _check_name("controller", args.controller, CONTROLLERS.names())
     _check_name("planner", args.planner, PLANNERS.names())
     scenario = load_scenario(args.scenario)
+    if args.perception is not None:
+        from forestnav.sim.scenario import with_perception
+
+        scenario = with_perception(scenario, args.perception)
     if args.out is not None:
         check_out_dir(args.out)  # before the run: a summary must never be lost to an unwritable folder
     if args.record is not None:

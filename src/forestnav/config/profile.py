@@ -32,6 +32,7 @@ from typing import Any
 from forestnav.actuation.levels import DriveCalibration
 from forestnav.actuation.link_config import LinkConfig
 from forestnav.config.documents import load_mapping, parse_mapping, resolve
+from forestnav.config.mounts import CAMERA_UP_M, IMU_AXES, LIDAR_UP_M, Mounts, SensorMount  # noqa: F401 (re-exported)
 from forestnav.control.base import CONTROLLERS
 from forestnav.control.common import MotionConfig
 from forestnav.core.config import check_keys, expect_mapping, from_mapping, join, to_float, to_str
@@ -39,6 +40,9 @@ from forestnav.core.errors import CalibrationError, ScenarioError
 from forestnav.core.types import FIX_MODE_NAMES
 from forestnav.estimation.base import ESTIMATORS
 from forestnav.mapping.config import GridConfig
+from forestnav.perception.camera import CameraIntrinsics
+from forestnav.perception.config import CloudConfig
+from forestnav.perception.people import PeopleConfig
 from forestnav.planning.base import PLANNERS
 from forestnav.planning.mission import MissionConfig
 from forestnav.plugins import load_plugins
@@ -67,37 +71,6 @@ class MachineGeometry:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
 
 
-@dataclass(frozen=True)
-class SensorMount:
-    """A sensor's pose in the body frame (x forward, y left, z up; angles in radians)."""
-
-    fwd_m: float = 0.0
-    left_m: float = 0.0
-    up_m: float = 0.0
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    yaw_rad: float = 0.0
-
-
-IMU_AXES = ("flu", "frd")
-
-
-@dataclass(frozen=True)
-class Mounts:
-    """Where the sensors sit on the machine (body frame)."""
-
-    antenna_fwd_m: float = -0.6  # GNSS antenna lever arm (the thesis: about 1 m off centre)
-    antenna_left_m: float = 0.8
-    gnss_heading_offset_rad: float = 0.0  # yaw of a dual-antenna receiver's baseline in the body frame
-    lidar: SensorMount = field(default_factory=lambda: SensorMount(fwd_m=0.9))  # boxes arrive in this frame
-    camera: SensorMount = field(default_factory=SensorMount)  # person detections arrive in this frame
-    imu_axes: str = "flu"  # the IMU as mounted: flu (x fwd, y left, z up) or frd (a Duro lying flat)
-
-    def __post_init__(self) -> None:
-        if self.imu_axes not in IMU_AXES:
-            raise ValueError(f"imu_axes must be one of {', '.join(IMU_AXES)}, got {self.imu_axes!r}")
-
-
 GNSS_FORMATS = ("sbp", "nmea")
 
 
@@ -111,6 +84,8 @@ class Devices:
     port: str | None = None  # the microcontroller's serial port (or any pyserial URL)
     obstacles: str | None = None  # LiDAR boxes as JSON lines (docs/detections.md)
     people: str | None = None  # person detections as JSON lines (docs/detections.md)
+    lidar: str | None = None  # a VLP-16's packets: udp://HOST:PORT (udp://0.0.0.0:2368) or a .pcap file to replay
+    camera: str | None = None  # a depth camera: realsense:// (the first), realsense://SERIAL, or a folder of .npz
     baudrate: int = 115200  # for serial devices given as a bare path
     reopen_interval_s: float = 0.5  # a device that went away is reopened this often
     lost_after_s: float = 30.0  # a device away this long is a fault: the run ends
@@ -139,6 +114,15 @@ class StartupConfig:
 
 
 @dataclass(frozen=True)
+class PerceptionConfig:
+    """How raw LiDAR clouds and depth-camera frames become the navigator's boxes and people."""
+
+    lidar: CloudConfig = field(default_factory=CloudConfig)  # ground removal, clustering, boxes, tracking
+    camera: CameraIntrinsics = field(default_factory=CameraIntrinsics)  # the depth camera's image and optics
+    people: PeopleConfig = field(default_factory=PeopleConfig)  # the person detector, depth ranging, tracking
+
+
+@dataclass(frozen=True)
 class MachineProfile:
     """A validated machine profile (module docstring)."""
 
@@ -163,6 +147,7 @@ class MachineProfile:
     devices: Devices = field(default_factory=Devices)
     link: LinkConfig = field(default_factory=LinkConfig)
     startup: StartupConfig = field(default_factory=StartupConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
 
     def grid_config(self) -> GridConfig:
         return self.grid if self.grid is not None else GridConfig(half_width_m=0.5 * self.geometry.width_m)
@@ -175,11 +160,12 @@ class MachineProfile:
 PROFILE_KEYS = [
     "name", "description", "geometry", "mounts", "drive", "magnetometer", "motion", "mission", "safety",
     "control_rate_hz", "controller", "planner", "estimator", "controllers", "planners", "estimators", "grid",
-    "devices", "link", "startup",
+    "devices", "link", "startup", "perception",
 ]  # fmt: skip
 _SECTIONS: dict[str, type] = {
     "geometry": MachineGeometry, "mounts": Mounts, "motion": MotionConfig, "mission": MissionConfig,
     "safety": SafetyConfig, "grid": GridConfig, "devices": Devices, "link": LinkConfig, "startup": StartupConfig,
+    "perception": PerceptionConfig,
 }  # fmt: skip
 
 
@@ -216,6 +202,7 @@ def profile_from_mapping(
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
                 raise ScenarioError(src, key, f"unknown {key} {name!r}; known: {', '.join(registry.names())}{hint}")
             kw[key] = name
+    _refuse_perception_setup(data.get("perception"), src)
     for key, cls in _SECTIONS.items():
         if key in data:
             kw[key] = from_mapping(cls, data[key], key, src)
@@ -246,6 +233,21 @@ SETUP_KEYS = {
     "gnss_heading_offset_rad": "mounts.gnss_heading_offset_deg",
     "gnss_heading_offset_deg": "mounts.gnss_heading_offset_deg",
 }
+
+
+# perception.lidar fields the assembly sets from the profile's other sections: refused, as SETUP_KEYS are
+PERCEPTION_SETUP_KEYS = {"mount": "mounts.lidar", "machine_length_m": "geometry.length_m",
+                         "machine_width_m": "geometry.width_m"}
+
+
+def _refuse_perception_setup(section: Any, src: str) -> None:
+    lidar = section.get("lidar") if isinstance(section, Mapping) else None
+    if not isinstance(lidar, Mapping):
+        return  # from_mapping reports a wrong type
+    for key in lidar:
+        if key in PERCEPTION_SETUP_KEYS:
+            raise ScenarioError(src, f"perception.lidar.{key}",
+                                f"set it as {PERCEPTION_SETUP_KEYS[key]}; the LiDAR pipeline reads it there")
 
 
 def _refuse_setup_keys(estimators: Any, src: str) -> None:
@@ -379,4 +381,7 @@ def profile_to_dict(profile: MachineProfile) -> dict[str, Any]:
             name: {k: v for k, v in section.items() if k not in SETUP_KEYS}
             for name, section in out["estimators"].items()
         }
+    lidar = out.get("perception", {}).get("lidar")
+    if isinstance(lidar, dict):  # nor are the LiDAR pipeline's mount and footprint its own (mounts, geometry)
+        out["perception"]["lidar"] = {k: v for k, v in lidar.items() if k not in PERCEPTION_SETUP_KEYS}
     return out

@@ -609,6 +609,8 @@ def scenario_document() -> Document:
         _k("obstacles[].width", "number", "m", NO_DEFAULT, "a box's other side, > 0"),
         _k("obstacles[].yaw_deg", "number", "deg", "0", "a box's orientation", alt="obstacles[].yaw_rad"),
         _k("obstacles[].points", "list of [x, y]", "m", NO_DEFAULT, "a polygon's corners (at least 3, simple)"),
+        _k("obstacles[].height", "number", "m", "8 (circle), 1.5 (box, polygon)",
+           "how tall it stands, for the simulated LiDAR and camera (a circle is a tree trunk), > 0"),
         _k("people", "list", "", "[]", "people walking a path", attr="world.people", value=()),
         _k("people[].path", "list of [x, y]", "m", NO_DEFAULT, "the polyline walked (one point: standing)"),
         _k(
@@ -689,7 +691,7 @@ def scenario_document() -> Document:
         duration_limit_s: 300
         obstacles:
           - {shape: circle, x: 8.0, y: 0.6, radius: 1.0}
-          - {shape: box, x: 15.0, y: 1.2, length: 1.5, width: 3.0, yaw_deg: 10}
+          - {shape: box, x: 15.0, y: 1.2, length: 1.5, width: 3.0, yaw_deg: 10, height: 0.8}
           - {shape: polygon, points: [[20, -1], [22, -1], [21, 1]]}
         people:
           - {path: [[5, 5], [5, -5]], speed_mps: 1.2, loop: true, start_s: 10}

@@ -10,6 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,10 +131,12 @@ class ObstacleBox:
 
 @dataclass(frozen=True, slots=True)
 class ObstacleBoxes:
-    """One LiDAR clustering message: every box seen at t_s, in the sensor frame."""
+    """One LiDAR clustering message: every box seen at t_s, in the sensor frame; `heights_m`, when the
+    boxes come from a point cloud, is each box's height above the ground (the navigator plans in 2D)."""
 
     t_s: float
     boxes: tuple[ObstacleBox, ...]
+    heights_m: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,9 +194,59 @@ class MissionUpdate:
     waypoints: tuple[tuple[float, float], ...]
 
 
+@dataclass(frozen=True, slots=True, eq=False)
+class PointCloud:
+    """One LiDAR scan in the sensor frame (x forward, y left, z up, metres), before any processing.
+
+    `xyz_m` is (N, 3) float32; `ring` (N,) uint8 is the laser of each point counted from the lowest
+    beam (VLP-16: 0 at -15 deg .. 15 at +15 deg); `intensity` (N,) uint8 is the return's
+    reflectivity, or None when the source has none (the simulator).
+    """
+
+    t_s: float
+    xyz_m: Any  # numpy.ndarray (N, 3) float32
+    ring: Any  # numpy.ndarray (N,) uint8
+    intensity: Any = None
+
+
+class DepthImage(Protocol):
+    """A depth image aligned with a camera's colour image: metres along the optical axis, 0 where no return."""
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(height_px, width_px)."""
+        ...
+
+    def crop(self, u0: int, v0: int, u1: int, v1: int) -> Any:
+        """Columns u0..u1-1 and rows v0..v1-1 as a float32 array (v1 - v0, u1 - u0); the caller clips."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class PixelBox:
+    """A detector's box in image pixels (u right, v down; u1, v1 exclusive) with its score in 0..1."""
+
+    u0: float
+    v0: float
+    u1: float
+    v1: float
+    score: float = 1.0
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class CameraFrame:
+    """One depth-camera frame: the depth image, the colour image a detector runs on (HxWx3 uint8 BGR, or
+    None), and person boxes already found (the simulator's silhouettes; None: run the detector)."""
+
+    t_s: float
+    depth: DepthImage
+    image: Any = None
+    boxes: tuple[PixelBox, ...] | None = None
+
+
 Measurement = (
     GnssFix | GnssHeading | Imu | MagField | ObstacleBoxes | PersonDetections | EStop | LinkHealth | Engage
-    | MissionUpdate
+    | MissionUpdate | PointCloud | CameraFrame
 )
 
 

@@ -137,3 +137,15 @@ def feed_all(parser: Parser, chunks: Sequence[bytes]) -> list[Measurement]:
     for chunk in chunks:
         out.extend(parser.feed(chunk))
     return out
+
+
+def replay_stamp(now_s: float, t0_s: float, t_first_s: float | None, t_s: float, speed: float | None,
+                 delivered: bool) -> float | None:
+    """When a recorded item stamped `t_s` is due on the loop's clock, or None when it is not yet: `speed`
+    recorded seconds per loop second from `t0_s` (the replay's start) and `t_first_s` (the first item);
+    `speed=None` delivers one item per poll (`delivered`: one went out already), stamped with the poll."""
+    if speed is None:
+        return None if delivered else now_s
+    assert t_first_s is not None
+    stamp = t0_s + (t_s - t_first_s) / speed
+    return stamp if stamp <= now_s else None

@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from forestnav.core.types import (
+    CameraFrame,
     Engage,
     EStop,
     FixMode,
@@ -33,6 +34,7 @@ from forestnav.core.types import (
     ObstacleBoxes,
     PersonDetection,
     PersonDetections,
+    PointCloud,
 )
 
 Entry = tuple[Any, ...]
@@ -90,6 +92,11 @@ ENCODERS: dict[type, Callable[[Any], Entry]] = {
     Engage: lambda m: ("Engage", m.t_s, m.engaged),
     MissionUpdate: lambda m: ("MissionUpdate", m.t_s, m.waypoints),
 }
+
+
+# raw sensor data the navigator never reads: the perception stage derives the boxes and people it does read,
+# and those are the inputs a replay needs (the recorder keeps a scan a second on /lidar/points for the eye)
+RAW_TYPES: frozenset[type] = frozenset({PointCloud, CameraFrame})
 
 
 def encode(m: Measurement) -> Entry:

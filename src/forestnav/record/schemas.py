@@ -89,6 +89,15 @@ GRID = _obj(
     fields=_arr(_obj(name=_STR, offset={"type": "integer", "minimum": 0}, type=_INT)),
     data={"type": "string", "contentEncoding": "base64"},
 )
+PACKED_ELEMENT_FIELD = _obj(name=_STR, offset={"type": "integer", "minimum": 0}, type=_INT)
+POINT_CLOUD = _obj(
+    timestamp=TIME,
+    frame_id=_STR,
+    pose=POSE,
+    point_stride={"type": "integer", "minimum": 0},
+    fields=_arr(PACKED_ELEMENT_FIELD),
+    data={"type": "string", "contentEncoding": "base64"},
+)
 LOG = _obj(
     timestamp=TIME,
     level={"type": "integer", "enum": [0, 1, 2, 3, 4, 5]},  # UNKNOWN, DEBUG, INFO, WARNING, ERROR, FATAL
@@ -182,6 +191,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
     "foxglove.LocationFix": LOCATION_FIX,
     "foxglove.SceneUpdate": SCENE_UPDATE,
     "foxglove.Grid": GRID,
+    "foxglove.PointCloud": POINT_CLOUD,
     "foxglove.Log": LOG,
     "forestnav.State": STATE,
     "forestnav.Command": COMMAND,

@@ -18,6 +18,8 @@ Rows (first item is the kind):
   (SETUP, {key: text})        what replay rebuilds the navigator from, as the forestnav.setup metadata
   (GRID, t, rows, cols, data bytes, origin_x, origin_y, resolution)
   (LOG, t, level, message, name)   (CLOSE, summary dict, error text or None, interrupted)
+  (CLOUD, t, (x, y, z, yaw) of the sensor, xyz float32 bytes)   a LiDAR scan, at most one per CLOUD_PERIOD_S
+  (SCENE_BOXES, t, (x, y, z, yaw) of the sensor, ((x, y, l, w, yaw, height), ...))   boxes found in the clouds
 """
 
 from __future__ import annotations
@@ -62,6 +64,8 @@ T_GRID = "/map/grid"
 T_LOG = "/log"
 T_SUMMARY = "/run/summary"
 T_INPUTS = "/navigator/inputs"
+T_CLOUD = "/lidar/points"
+T_SCENE_BOXES = "/perception/boxes"
 
 TOPICS: dict[str, str] = {
     T_POSE: "foxglove.PoseInFrame",
@@ -82,13 +86,17 @@ TOPICS: dict[str, str] = {
     T_LOG: "foxglove.Log",
     T_SUMMARY: "forestnav.RunSummary",
     T_INPUTS: "forestnav.Inputs",
+    T_CLOUD: "foxglove.PointCloud",
+    T_SCENE_BOXES: "foxglove.SceneUpdate",
 }
 TICK_TOPICS = (T_POSE, T_STATE, T_COMMAND, T_SAFETY, T_INPUTS)  # one message per control tick each
 
-TICK, MISSION, REFERENCE, GNSS, BOXES, PEOPLE, PEOPLE_TRUE, GRID, LOG, CLOSE, INPUTS, SETUP = range(12)
+(TICK, MISSION, REFERENCE, GNSS, BOXES, PEOPLE, PEOPLE_TRUE, GRID, LOG, CLOSE, INPUTS, SETUP, CLOUD,
+ SCENE_BOXES) = range(14)
 LOG_INFO, LOG_WARNING, LOG_ERROR = 2, 3, 4
 ZSTD_LEVEL = 1  # chunk compression: the writer must keep pace with the loop, and the inputs double the bytes
 GRID_PERIOD_S = 1.0  # at most one grid snapshot per second: a grid changes slowly and weighs kilobytes
+CLOUD_PERIOD_S = 1.0  # at most one LiDAR scan per second: a VLP-16 scan is ~350 kB, ten a second would swamp the file
 _FRAME_HEADER = struct.Struct("<I")  # length prefix of one pickled batch on the writer process's stdin
 
 
@@ -101,9 +109,9 @@ def _stamp(t_s: float) -> dict[str, int]:
     return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
 
 
-def _pose(x: float, y: float, yaw: float) -> dict[str, Any]:
+def _pose(x: float, y: float, yaw: float, z: float = 0.0) -> dict[str, Any]:
     return {
-        "position": {"x": x, "y": y, "z": 0.0},
+        "position": {"x": x, "y": y, "z": z},
         "orientation": {"x": 0.0, "y": 0.0, "z": math.sin(0.5 * yaw), "w": math.cos(0.5 * yaw)},
     }
 
@@ -231,6 +239,8 @@ class McapSink:
             LOG: self._log_row,
             INPUTS: self._inputs,
             SETUP: self._setup,
+            CLOUD: self._cloud,
+            SCENE_BOXES: self._scene_boxes,
         }
         self._derived = {"GnssFix": self._gnss, "ObstacleBoxes": self._boxes, "PersonDetections": self._people}
 
@@ -385,6 +395,32 @@ class McapSink:
             {"pose": _pose(x, y, 0.0), "size": {"x": 0.6, "y": 0.6, "z": 1.7}, "color": red} for x, y in positions
         ]
         self.write(T_PEOPLE_TRUE, t, {"deletions": [], "entities": [_entity(t, "people", 0.5, spheres=spheres)]})
+
+    def _cloud(self, row: tuple[Any, ...]) -> None:
+        _, t, (x, y, z, yaw), data = row
+        self.write(
+            T_CLOUD,
+            t,
+            {
+                "timestamp": _stamp(t),
+                "frame_id": FRAME,
+                "pose": _pose(x, y, yaw, z),  # the sensor where the estimate put it: points are in its frame
+                "point_stride": 12,
+                "fields": [{"name": n, "offset": 4 * i, "type": 7} for i, n in enumerate("xyz")],  # FLOAT32
+                "data": base64.b64encode(data).decode("ascii"),
+            },
+        )
+
+    def _scene_boxes(self, row: tuple[Any, ...]) -> None:
+        _, t, (x, y, _z, yaw), boxes = row
+        c, s = math.cos(yaw), math.sin(yaw)
+        green = _color(0.1, 0.75, 0.25, 0.6)
+        cubes = [  # each standing on the ground
+            {"pose": _pose(x + c * bx - s * by, y + s * bx + c * by, yaw + byaw, 0.5 * max(h, 0.05)),
+             "size": {"x": bl, "y": bw, "z": max(h, 0.05)}, "color": green}
+            for bx, by, bl, bw, byaw, h in boxes
+        ]
+        self.write(T_SCENE_BOXES, t, {"deletions": [], "entities": [_entity(t, "clusters", 0.2, cubes=cubes)]})
 
     def _grid(self, row: tuple[Any, ...]) -> None:
         _, t, _rows, cols, data, ox, oy, res = row

@@ -36,7 +36,18 @@ from forestnav.config.documents import dump_yaml
 from forestnav.config.mission import MissionPlan, mission_to_dict
 from forestnav.config.profile import MachineProfile, profile_to_dict
 from forestnav.core.errors import ForestnavError
-from forestnav.core.types import EStop, Imu, MagField, Measurement, Pose2D, Reference, Segment
+from forestnav.core.types import (
+    CameraFrame,
+    EStop,
+    Imu,
+    MagField,
+    Measurement,
+    ObstacleBoxes,
+    PointCloud,
+    Pose2D,
+    Reference,
+    Segment,
+)
 from forestnav.navigator import Tick
 from forestnav.record import sink as S
 from forestnav.record.inputs import ENCODERS, UNSUPPORTED
@@ -156,6 +167,10 @@ class RunRecorder:
         self._reference: Reference | None = None
         self._scored: Segment | None = None
         self._last_grid_t = -math.inf
+        self._last_cloud_t = -math.inf
+        self._cloud: PointCloud | None = None  # the scan to record at this tick (placed with its estimate)
+        self._scene_boxes: ObstacleBoxes | None = None
+        self._lidar_mount = (0.0, 0.0, 0.0, 0.0)  # (fwd, left, up, yaw) of the LiDAR on the body
         self._last_t = 0.0
         self._setup_recorded = False
         self.ticks = 0
@@ -229,14 +244,44 @@ class RunRecorder:
             if kind is Imu:  # half of every tick's inputs: ENCODERS[Imu] inline, without the lookup and the call
                 add(("Imu", m.t_s, *m.gyro_radps, *m.accel_mps2))  # type: ignore[union-attr]
                 continue
+            if kind is PointCloud:  # not an input replay needs (its boxes are): a scan a second, for the eye
+                if m.t_s - self._last_cloud_t >= S.CLOUD_PERIOD_S:
+                    self._last_cloud_t = m.t_s
+                    self._cloud = m  # type: ignore[assignment]
+                continue
+            if kind is CameraFrame:  # its people are the input; a depth frame is 800 kB
+                continue
             enc = encoders.get(kind)
             add(enc(m) if enc is not None else (UNSUPPORTED, kind.__name__))  # an unknown type must not stop the run
-            if kind is MagField:
+            if kind is ObstacleBoxes and m.heights_m:  # type: ignore[union-attr]
+                self._scene_boxes = m  # type: ignore[assignment]
+            elif kind is MagField:
                 if self._compass is not None:
                     self._raw_yaw = self._compass(m)  # type: ignore[arg-type]
             elif kind is EStop:
                 self._estop = m.pressed  # type: ignore[union-attr]
         self._push((S.INPUTS, t_s, entries))
+
+    def lidar_mount(self, fwd_m: float, left_m: float, up_m: float, yaw_rad: float) -> None:
+        """Where the LiDAR sits on the body: recorded clouds and their boxes are placed with it."""
+        self._lidar_mount = (fwd_m, left_m, up_m, yaw_rad)
+
+    def _sensor_pose(self, pose: Pose2D) -> tuple[float, float, float, float]:
+        fwd, left, up, yaw = self._lidar_mount
+        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        return (pose.x_m + c * fwd - s * left, pose.y_m + s * fwd + c * left, up, pose.yaw_rad + yaw)
+
+    def _perception_rows(self, tick: Tick) -> None:
+        cloud, boxes = self._cloud, self._scene_boxes
+        self._cloud = self._scene_boxes = None
+        pose = tick.state.pose
+        if cloud is not None:
+            xyz = np.ascontiguousarray(cloud.xyz_m, dtype="<f4")
+            self._push((S.CLOUD, cloud.t_s, self._sensor_pose(pose), xyz.tobytes()))
+        if boxes is not None:
+            rows = tuple((b.x_m, b.y_m, b.length_m, b.width_m, b.yaw_rad, h)
+                         for b, h in zip(boxes.boxes, boxes.heights_m, strict=False))
+            self._push((S.SCENE_BOXES, boxes.t_s, self._sensor_pose(pose), rows))
 
     def people_truth(self, t_s: float, positions: Sequence[tuple[float, float]]) -> None:
         """Where people really are (simulator only)."""
@@ -251,6 +296,8 @@ class RunRecorder:
         true_w_radps: float | None = None,
         cte_m: float | None = None,
     ) -> None:
+        if self._cloud is not None or self._scene_boxes is not None:
+            self._perception_rows(tick)
         st = tick.state
         p = st.pose
         cov = st.cov_xy_m2

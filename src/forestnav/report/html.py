@@ -19,6 +19,7 @@ class Report:
     index: Path
     figures: dict[str, Path] = field(default_factory=dict)  # name -> PNG
     facts: dict[str, Any] = field(default_factory=dict)  # what each figure function returned
+    pages: dict[str, Path] = field(default_factory=dict)  # name -> further HTML pages (perception)
 
 
 def _cm(v: float | None) -> str:
@@ -54,6 +55,11 @@ def write_report(record_path: str | Path, out_dir: str | Path, *, progress: bool
             rep.figures[name] = path
             rep.facts[name] = facts
     goals = [rep.facts[f"goal_{F.goal_number(g)}"] for g in range(n_goals)]
+    from forestnav.report.perception import write_perception_page
+
+    page = write_perception_page(record_path, out, rec.summary, rec.mission)
+    if page is not None:
+        rep.pages["perception"] = page
     rep.index.write_text(_page(rec, rep.facts["cte"], goals, rep), encoding="utf-8")
     return rep
 
@@ -120,6 +126,11 @@ def _page(rec: Digest, overall: dict[str, Any], goals: list[dict[str, Any]], rep
 
     goal_imgs = "\n".join(img(f"goal_{g['goal']}", f"Goal {g['goal']}: its leg, zoomed") for g in goals)  # from 1
     occ_caption = "Occupancy grid at the end, with the path driven"
+    perception_html = (
+        '<h2>Perception</h2><p><a href="perception.html">What the LiDAR and the camera saw</a>: boxes and people'
+        " per message, the last recorded scan and the pipelines' counters.</p>\n"
+        if "perception" in rep.pages else ""
+    )
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>forestnav run report: {e(name)}</title>
 <style>
@@ -150,7 +161,7 @@ after the start, as in the navigator's notes and the log.</p>
 {img("heading", "Heading: raw compass, filtered and true")}
 <h2>Map</h2>
 {img("occupancy", occ_caption)}
-<h2>Safety</h2>
+{perception_html}<h2>Safety</h2>
 {img("safety", "Timeline of safety events")}
 <table><tr><th>stop from [s]</th><th>to [s]</th><th>reason</th></tr>{events_html}</table>
 <h2>Log</h2>

@@ -22,7 +22,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
 
-from forestnav.assembly import assemble
+from forestnav.assembly import assemble, build_perception
 from forestnav.config.mission import MissionPlan
 from forestnav.config.profile import MachineProfile
 from forestnav.core.errors import ConfigError, ForestnavError
@@ -53,9 +53,16 @@ class DriveOptions:
 
 def check_devices(profile: MachineProfile, dry_run: bool) -> None:
     d = profile.devices
-    missing = [
-        f"devices.{k} (--{k})" for k, v in (("gnss", d.gnss), ("obstacles", d.obstacles), ("people", d.people)) if not v
-    ]
+    missing = ["devices.gnss (--gnss)"] if not d.gnss else []
+    if not (d.obstacles or d.lidar):
+        missing.append("devices.obstacles or devices.lidar (--obstacles, --lidar)")
+    if not (d.people or d.camera):
+        missing.append("devices.people or devices.camera (--people, --camera)")
+    for key, a, b in (("obstacles", d.obstacles, d.lidar), ("people", d.people, d.camera)):
+        if a and b:
+            other = "lidar" if key == "obstacles" else "camera"
+            raise StartupError(f"{profile.source}: devices.{key} and devices.{other} both set: give one source"
+                               f" of {key}")
     if not dry_run and not d.port:
         missing.append("devices.port (--port)")
     if missing:
@@ -158,6 +165,43 @@ def _age(now_s: float, t_s: float | None) -> float | None:
     return None if t_s is None else round(now_s - t_s, 4)
 
 
+def open_lidar(url: str, clock: Callable[[], float], d: Any) -> Any:
+    """A VLP-16 source: `udp://HOST:PORT` (live) or a .pcap capture (replayed at its own pace)."""
+    from forestnav.drivers.velodyne import PORT, PcapCloudSource, VelodyneUdpSource
+
+    if url.startswith("udp://"):
+        host, _, port = url[len("udp://"):].rpartition(":")
+        try:
+            port_n = int(port) if port else PORT
+        except ValueError:
+            raise StartupError(f"devices.lidar: {url!r}: the port must be a number (udp://0.0.0.0:2368)") from None
+        src: Any = VelodyneUdpSource(host or "0.0.0.0", port_n, clock=clock, reopen_interval_s=d.reopen_interval_s,
+                                     lost_after_s=d.lost_after_s)
+    elif url.endswith(".pcap") or Path(url).is_file():
+        from forestnav.core.inputs import check_input_file
+
+        check_input_file(Path(url), "devices.lidar")
+        src = PcapCloudSource(url, clock)
+    else:
+        raise StartupError(f"devices.lidar: {url!r}: expected udp://HOST:PORT or a .pcap file")
+    src.open()
+    return src
+
+
+def open_camera(url: str, clock: Callable[[], float], d: Any) -> Any:
+    """A depth camera: `realsense://[SERIAL]` (the realsense extra) or a folder of recorded .npz frames."""
+    from forestnav.drivers.realsense import RealSenseSource, RecordedFramesSource
+
+    if url.startswith("realsense://"):
+        src: Any = RealSenseSource(clock, serial=url[len("realsense://"):] or None,
+                                   reopen_interval_s=d.reopen_interval_s, lost_after_s=d.lost_after_s)
+        src.open()  # DriverError: no pyrealsense2 or no camera, before anything moves
+        return src
+    if Path(url).is_dir():
+        return RecordedFramesSource(url, clock)
+    raise StartupError(f"devices.camera: {url!r}: expected realsense://[SERIAL] or a folder of .npz frames")
+
+
 class DriveSession:
     """One drive: `run()` returns the summary (and raises StartupError before anything moved)."""
 
@@ -183,7 +227,8 @@ class DriveSession:
         self.clock = MonotonicClock()
         self.extra_sinks = list(sinks)
         self.extra_estops = list(estops)
-        self.sources: list[DeviceSource] = []
+        self.sources: list[Any] = []  # DeviceSources, and the LiDAR's and camera's own
+        self.perception: Any = None
         self.actuator: LinkActuator | DryRunActuator | None = None
         self.loop: ControlLoop | None = None
         self.dashboard: Any = None
@@ -207,16 +252,23 @@ class DriveSession:
         common: dict[str, Any] = {
             "baudrate": d.baudrate, "reopen_interval_s": d.reopen_interval_s, "lost_after_s": d.lost_after_s,
         }  # fmt: skip
-        assert d.gnss is not None and d.obstacles is not None and d.people is not None
+        assert d.gnss is not None
         gnss_parser = NmeaParser() if d.gnss_format == "nmea" else SbpParser(sensor_to_body=axes)
         specs: list[tuple[str, str, Any]] = [("gnss", d.gnss, gnss_parser)]
         if d.imu:
             specs.append(("imu", d.imu, SbpParser(sensor_to_body=axes)))
-        specs += [("obstacles", d.obstacles, DetectionParser("boxes")), ("people", d.people, DetectionParser("people"))]
+        if d.obstacles:
+            specs.append(("obstacles", d.obstacles, DetectionParser("boxes")))
+        if d.people:
+            specs.append(("people", d.people, DetectionParser("people")))
         for name, url, parser in specs:
             src = DeviceSource(name, url, parser, now, **common)
             src.open()  # DriverError: a missing device or a wrong URL, before anything moves
             self.sources.append(src)
+        if d.lidar:
+            self.sources.append(open_lidar(d.lidar, now, d))
+        if d.camera:
+            self.sources.append(open_camera(d.camera, now, d))
         if self.options.dry_run:
             self.actuator = DryRunActuator(self.out)
         else:
@@ -244,9 +296,15 @@ class DriveSession:
                 sinks.append(self._start_recording(self.options.record))
             if self.options.dashboard:
                 sinks.append(self._start_dashboard(estops))
+            d = self.profile.devices
+            perception = None
+            if d.lidar or d.camera:
+                perception = build_perception(self.profile)
+                perception.warm_up(bool(d.lidar), bool(d.camera))  # compile, load the detector: before the first tick
+            self.perception = perception
             self.loop = loop = ControlLoop(
                 nav, sources=self.sources, actuator=self.actuator, sinks=sinks,
-                estops=estops, state=RunState.WAITING, t0_s=self.clock.now(),
+                estops=estops, state=RunState.WAITING, t0_s=self.clock.now(), perception=perception,
             )  # fmt: skip
             stop_log.loop = loop
             for src in self.sources:
@@ -398,6 +456,8 @@ class DriveSession:
             "stop_events": stop_log.events,
             "notes": list(nav.notes),
         }
+        if self.perception is not None:
+            out["perception"] = self.perception.summary()
         if self._stop_reason:
             out["stopped_by"] = self._stop_reason
         if self._not_ready and loop.state in (RunState.WAITING, RunState.READY):

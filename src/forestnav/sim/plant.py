@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from forestnav.core.types import (
+    CameraFrame,
     GnssFix,
     GnssHeading,
     Imu,
@@ -22,6 +23,7 @@ from forestnav.core.types import (
     Measurement,
     ObstacleBoxes,
     PersonDetections,
+    PointCloud,
     Pose2D,
     TrackLevels,
 )
@@ -90,6 +92,25 @@ class SimulatedPlant:
         self._terrain = w.terrain
         self._flat = w.terrain.flat
         self._roll, self._pitch = w.terrain.attitude(w.start.x_m, w.start.y_m, w.start.yaw_rad)
+        self.point_cloud = s.lidar.model == "vlp16"  # the LiDAR gives clouds, not the oracle's boxes
+        self.camera_frames = s.people.model == "d435"  # the camera gives depth frames, not the oracle's people
+        self._cloud_model = self._camera = None
+        if self.point_cloud or self.camera_frames:  # imported here: numba kernels, loaded only when asked for
+            from forestnav.sim import raycast
+
+            self._scene = raycast.Scene.from_world(self.world, ground=(0.0, 0.0, 0.0))
+            mounts = scenario.profile.mounts
+            self._lidar_mount, self._camera_mount = mounts.lidar, mounts.camera
+        if self.point_cloud:
+            from forestnav.sim.lidar import Vlp16Model
+
+            self._cloud_model = Vlp16Model(s.lidar.vlp16, self._scene, streams[3])
+            self._every_lidar = every(s.lidar.vlp16.rate_hz)
+        if self.camera_frames:
+            from forestnav.sim.camera import DepthCamera
+
+            self._camera = DepthCamera(s.people.d435, scenario.profile.perception.camera, self._scene, streams[4])
+            self._every_people = every(s.people.d435.rate_hz)
 
     @property
     def t_s(self) -> float:
@@ -151,11 +172,42 @@ class SimulatedPlant:
             if self.gnss_heading is not None and (heading := self.gnss_heading.sample(t, yaw, mode)) is not None:
                 pending.append(heading)
         if step % self._every_lidar == 0:
-            pending.append(self.lidar.sample(t, dt * self._every_lidar, x, y, yaw))
+            if self._cloud_model is None:
+                pending.append(self.lidar.sample(t, dt * self._every_lidar, x, y, yaw))
+            else:
+                pending.append(self._scan(t, x, y, yaw, roll, pitch))
         if step % self._every_people == 0:
-            pending.append(self.people_sensor.sample(t, x, y, yaw, self.world.people_positions(t)))
+            if self._camera is None:
+                pending.append(self.people_sensor.sample(t, x, y, yaw, self.world.people_positions(t)))
+            else:
+                pending.append(self._frame(t, x, y, yaw, roll, pitch))
         if self._silences and len(pending) > n0:  # the samples were taken (the noise goes on); they are lost
             pending[n0:] = [m for m in pending[n0:] if not self._lost(m, t)]
+
+    def _people_xy(self, t_s: float) -> np.ndarray:
+        return np.array(self.world.people_positions(t_s), dtype=float).reshape(-1, 2)
+
+    def _scan(self, t_s: float, x: float, y: float, yaw: float, roll: float, pitch: float) -> PointCloud:
+        from forestnav.sim.lidar import ground_plane_under, sensor_pose
+
+        assert self._cloud_model is not None
+        if not self._flat:  # the undulating ground as the plane the machine stands on: what its sensors see
+            self._cloud_model.set_ground(*ground_plane_under(x, y, yaw, roll, pitch, 0.0))
+        origin, rot = sensor_pose(x, y, yaw, roll, pitch, 0.0, self._lidar_mount)
+        cloud: PointCloud = self._cloud_model.sample(t_s, origin, rot, self._people_xy(t_s))
+        return cloud
+
+    def _frame(self, t_s: float, x: float, y: float, yaw: float, roll: float, pitch: float) -> CameraFrame:
+        from forestnav.sim.lidar import ground_plane_under, sensor_pose
+
+        assert self._camera is not None
+        z0, gx, gy = (0.0, 0.0, 0.0) if self._flat else ground_plane_under(x, y, yaw, roll, pitch, 0.0)
+        if not self._flat:
+            self._camera.set_scene(self._scene.with_ground(z0, gx, gy))
+        origin, rot = sensor_pose(x, y, yaw, roll, pitch, 0.0, self._camera_mount)
+        people = self._people_xy(t_s)
+        feet = [z0 + gx * px + gy * py for px, py in people]  # where each person stands on that ground
+        return self._camera.sample(t_s, origin, rot, people, feet)
 
     def _lost(self, m: Measurement, t_s: float) -> bool:
         f = self._faults
@@ -166,9 +218,9 @@ class SimulatedPlant:
             sensor, stream = "imu", "imu"
         elif isinstance(m, MagField):
             sensor, stream = "mag", "imu"
-        elif isinstance(m, ObstacleBoxes):
+        elif isinstance(m, ObstacleBoxes | PointCloud):
             sensor, stream = "lidar", "obstacles"
-        elif isinstance(m, PersonDetections):
+        elif isinstance(m, PersonDetections | CameraFrame):
             sensor, stream = "people", "people"
         if stream == "imu" and self._imu_on_receiver and (f.stream_lost("receiver", t_s) or f.garbled("receiver", t_s)):
             return True

@@ -202,7 +202,13 @@ def simulate(
     estops: list[Callable[[float], tuple[bool, bool]]] = [_ScheduledEStop(scenario)]
     if estop_source is not None:
         estops.append(estop_source)
-    loop = ControlLoop(nav, sources=[plant], actuator=plant, sinks=[scorer], estops=estops)
+    perception = None
+    if plant.point_cloud or plant.camera_frames:
+        from forestnav.assembly import build_perception
+
+        perception = build_perception(profile)
+        perception.warm_up(plant.point_cloud, detector=False)  # compile before the first tick (frames carry boxes)
+    loop = ControlLoop(nav, sources=[plant], actuator=plant, sinks=[scorer], estops=estops, perception=perception)
     if on_loop is not None:
         on_loop(loop)
 
@@ -243,6 +249,8 @@ def simulate(
             "slow_ticks": dict(sorted(scorer.slow_ticks.items())),
             "estimator_rejected": dict(sorted(getattr(nav.estimator, "rejected", {}).items())),
         }
+        if perception is not None:
+            out["perception"] = perception.summary()
         if error is not None:
             out["error"] = f"{type(error).__name__}: {error}"
         return out

@@ -37,6 +37,7 @@ from forestnav.config.mission import (
     to_local_point,
 )
 from forestnav.config.profile import (
+    LIDAR_UP_M,
     PROFILE_KEYS,
     MachineGeometry,
     MachineProfile,
@@ -217,6 +218,17 @@ TOP_KEYS = ["name", "description", "machine", *_PROFILE_INLINE, *_MISSION_INLINE
 _PATH_KEYS = ("drive", "magnetometer")  # profile keys that may name a file, relative to their document
 
 
+def with_perception(scenario: Scenario, mode: str) -> Scenario:
+    """The scenario with its LiDAR and camera models set by `run --perception`: oracle (boxes and people as
+    given), pointcloud (VLP-16 clouds), camera (D435 frames) or sensors (both)."""
+    s = scenario.world.sensors
+    lidar = "vlp16" if mode in ("pointcloud", "sensors") else "oracle"
+    people = "d435" if mode in ("camera", "sensors") else "oracle"
+    sensors = dataclasses.replace(s, lidar=dataclasses.replace(s.lidar, model=lidar),
+                                  people=dataclasses.replace(s.people, model=people))
+    return scenario.with_world(sensors=sensors)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     return parse_scenario(read_text(path), str(path))
@@ -332,7 +344,8 @@ def _mounts_from_sensors(data: Mapping[str, Any], src: str) -> Mounts:
     if section is not None:
         base = from_mapping(SensorsConfig, section, "sensors", src)
     return Mounts(
-        antenna_fwd_m=base.antenna_fwd_m, antenna_left_m=base.antenna_left_m, lidar=SensorMount(base.lidar.mount_fwd_m)
+        antenna_fwd_m=base.antenna_fwd_m, antenna_left_m=base.antenna_left_m,
+        lidar=SensorMount(base.lidar.mount_fwd_m, up_m=LIDAR_UP_M),
     )
 
 
@@ -434,10 +447,11 @@ def _start(value: Any, src: str) -> Pose2D:
 
 
 _SHAPE_KEYS = {
-    "circle": ["shape", "x", "y", "radius"],
-    "box": ["shape", "x", "y", "length", "width", "yaw_deg", "yaw_rad"],
-    "polygon": ["shape", "points"],
+    "circle": ["shape", "x", "y", "radius", "height"],
+    "box": ["shape", "x", "y", "length", "width", "yaw_deg", "yaw_rad", "height"],
+    "polygon": ["shape", "points", "height"],
 }
+_OPTIONAL_SHAPE_KEYS = ("shape", "yaw_deg", "yaw_rad", "height")
 
 
 def _obstacle(value: Any, path: str, src: str) -> W.Obstacle:
@@ -452,13 +466,15 @@ def _obstacle(value: Any, path: str, src: str) -> W.Obstacle:
             f"unknown shape {shape!r}; known: circle, box, polygon" + _did_you_mean(shape, list(_SHAPE_KEYS)),
         )
     check_keys(m, _SHAPE_KEYS[shape], path, src)
-    req = [k for k in _SHAPE_KEYS[shape] if k not in ("shape", "yaw_deg", "yaw_rad")]
+    req = [k for k in _SHAPE_KEYS[shape] if k not in _OPTIONAL_SHAPE_KEYS]
     for k in req:
         if k not in m:
             raise ScenarioError(src, join(path, k), f"required key is missing for a {shape}")
+    # how tall it stands, for the simulated LiDAR and camera (a circle is a tree trunk, 8 m by default)
+    height = _positive(m["height"], join(path, "height"), src) if "height" in m else None
     if shape == "circle":
         r = _positive(m["radius"], join(path, "radius"), src)
-        return W.circle(*_centre(m, path, src), r)
+        return W.circle(*_centre(m, path, src), r, height or W.TREE_HEIGHT_M)
     if shape == "box":
         yaw = 0.0
         if "yaw_deg" in m:
@@ -470,13 +486,14 @@ def _obstacle(value: Any, path: str, src: str) -> W.Obstacle:
             _positive(m["length"], join(path, "length"), src),
             _positive(m["width"], join(path, "width"), src),
             yaw,
+            height or W.PRISM_HEIGHT_M,
         )
     pts = expect_list(m["points"], join(path, "points"), src)
     if len(pts) < 3:
         raise ScenarioError(src, join(path, "points"), f"a polygon needs at least 3 points, got {len(pts)}")
     points = [to_local_point(p, join(join(path, "points"), j), src) for j, p in enumerate(pts)]
     try:
-        return W.polygon(points)
+        return W.polygon(points, height or W.PRISM_HEIGHT_M)
     except ValueError as err:
         raise ScenarioError(src, join(path, "points"), str(err)) from None
 

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from forestnav.core.angles import wrap_pi
 from forestnav.core.types import (
@@ -24,8 +25,12 @@ from forestnav.core.types import (
     PersonDetections,
 )
 from forestnav.geo.frames import LocalFrame, magnetic_north_yaw_rad, reference_to_antenna
+from forestnav.sim.camera import DepthCameraConfig
 from forestnav.sim.noise import Gaussian, GaussianRows, GaussMarkov, PinkNoise
 from forestnav.sim.world import World
+
+LIDAR_MODELS = ("oracle", "vlp16")  # boxes as a clustering node reports them, or a VLP-16's point clouds
+CAMERA_MODELS = ("oracle", "d435")  # people as a detector reports them, or a D435's depth frames
 
 GRAVITY_MPS2 = 9.80665
 
@@ -74,9 +79,65 @@ class MagConfig:
 
 
 @dataclass(frozen=True)
-class LidarConfig:
-    """Simulated LiDAR clustering node: rate, range, mount and noise."""
+class Vlp16Config:
+    """The simulated VLP-16 (datasheet figures: forestnav.sim.lidar's docstring)."""
 
+    rate_hz: float = 10.0  # rotation rate: 5-20 Hz, 10 Hz by default
+    rings: int = 16  # 16 lasers
+    elevation_min_deg: float = -15.0  # vertical field of view +-15 deg, 2 deg apart
+    elevation_max_deg: float = 15.0
+    azimuth_step_deg: float = 0.2  # horizontal resolution at 10 Hz (0.1 deg at 5 Hz .. 0.4 deg at 20 Hz)
+    max_range_m: float = 100.0  # "up to 100 m"
+    min_range_m: float = 0.9  # nearer returns are not reported (user manual: unreliable below ~1 m)
+    range_noise_m: float = 0.02  # 1-sigma for the datasheet's "+-3 cm typical" accuracy
+    dropout_probability: float = 0.01  # chance that a return is lost (dark or wet bark, grazing incidence)
+    dust_probability: float = 0.0  # chance per ray of an early return off airborne dust
+    dust_range_m: tuple[float, float] = (1.0, 4.0)  # dust hangs about the machine
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0.0):
+            raise ValueError(f"rate_hz must be positive, got {self.rate_hz}")
+        if not (isinstance(self.rings, int) and 1 <= self.rings <= 255):
+            raise ValueError(f"rings must be an integer in 1..255 (a uint8 ring index), got {self.rings!r}")
+        lo, hi = self.elevation_min_deg, self.elevation_max_deg
+        if not (-90.0 < lo <= hi < 90.0) or (self.rings > 1 and lo == hi):
+            raise ValueError(
+                f"elevations must satisfy -90 < elevation_min_deg < elevation_max_deg < 90, got {lo}, {hi}"
+            )
+        cols = 360.0 / self.azimuth_step_deg if self.azimuth_step_deg > 0.0 else 0.0
+        if not (self.azimuth_step_deg > 0.0 and abs(cols - round(cols)) < 1e-6 and round(cols) >= 1):
+            raise ValueError(f"azimuth_step_deg must divide 360 deg, got {self.azimuth_step_deg}")
+        if not (0.0 <= self.min_range_m < self.max_range_m and math.isfinite(self.max_range_m)):
+            raise ValueError(
+                f"ranges must satisfy 0 <= min_range_m < max_range_m < inf, got {self.min_range_m}, {self.max_range_m}"
+            )
+        if not self.range_noise_m >= 0.0:
+            raise ValueError(f"range_noise_m must be at least 0, got {self.range_noise_m}")
+        for name in ("dropout_probability", "dust_probability"):
+            p = getattr(self, name)
+            if not 0.0 <= p <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {p}")
+        d0, d1 = self.dust_range_m
+        if not (0.0 < d0 <= d1 <= self.max_range_m):
+            raise ValueError(f"dust_range_m must satisfy 0 < near <= far <= max_range_m, got {self.dust_range_m}")
+
+    @property
+    def columns(self) -> int:
+        return round(360.0 / self.azimuth_step_deg)
+
+    @property
+    def elevations_rad(self) -> npt.NDArray[np.float64]:
+        """Ring elevations, lowest (ring 0) first."""
+        return np.radians(np.linspace(self.elevation_min_deg, self.elevation_max_deg, self.rings))
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Simulated LiDAR: by default the box oracle (a clustering node's output: rate, range, mount and noise);
+    `model: vlp16` gives point clouds instead, which the navigator's perception turns into boxes."""
+
+    model: str = "oracle"  # oracle or vlp16
+    vlp16: Vlp16Config = field(default_factory=Vlp16Config)  # the VLP-16's beams, range, noise, dropouts, dust
     rate_hz: float = 10.0
     range_m: float = 15.0
     mount_fwd_m: float = 0.9  # sensor origin in the body frame
@@ -85,15 +146,26 @@ class LidarConfig:
     ghost_rate_hz: float = 0.05  # mean rate of ghost boxes (vibration, dust)
     ghost_range_m: float = 12.0
 
+    def __post_init__(self) -> None:
+        if self.model not in LIDAR_MODELS:
+            raise ValueError(f"model must be one of {', '.join(LIDAR_MODELS)}, got {self.model!r}")
+
 
 @dataclass(frozen=True)
 class PeopleSensorConfig:
-    """Simulated depth camera + person detector: rate, range, noise and misses."""
+    """Simulated people: by default the oracle (a detector's output: rate, range, noise and misses); `model:
+    d435` gives depth-camera frames instead, which the navigator's perception turns into people."""
 
+    model: str = "oracle"  # oracle or d435
+    d435: DepthCameraConfig = field(default_factory=DepthCameraConfig)  # the camera and its detector's misses
     rate_hz: float = 10.0
     range_m: float = 12.0  # detection range of the depth camera + detector
     position_noise_m: float = 0.1
     miss_probability: float = 0.05  # chance that a person in range is missed on one frame
+
+    def __post_init__(self) -> None:
+        if self.model not in CAMERA_MODELS:
+            raise ValueError(f"model must be one of {', '.join(CAMERA_MODELS)}, got {self.model!r}")
 
 
 @dataclass(frozen=True)

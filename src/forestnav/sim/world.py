@@ -27,19 +27,26 @@ class Obstacle:
     width_m: float
     yaw_rad: float
     bound_radius_m: float  # radius about (cx, cy) that contains the whole shape
+    height_m: float = 1.5  # above the ground, for the simulated LiDAR and camera (a tree's trunk: TREE_HEIGHT_M)
 
     def distance_to_point(self, x_m: float, y_m: float) -> float:
         """Cheap lower bound of the distance from a point to the shape."""
         return max(0.0, math.hypot(x_m - self.cx_m, y_m - self.cy_m) - self.bound_radius_m)
 
 
-def circle(x_m: float, y_m: float, radius_m: float) -> Obstacle:
+TREE_HEIGHT_M = 8.0  # a circle is a tree trunk unless the scenario gives its height
+PRISM_HEIGHT_M = 1.5  # a box or polygon (a rock, a stack of logs, a parked machine) unless given
+
+
+def circle(x_m: float, y_m: float, radius_m: float, height_m: float = TREE_HEIGHT_M) -> Obstacle:
     from shapely.geometry import Point
 
-    return Obstacle("circle", Point(x_m, y_m).buffer(radius_m, 32), x_m, y_m, 2 * radius_m, 2 * radius_m, 0.0, radius_m)
+    return Obstacle("circle", Point(x_m, y_m).buffer(radius_m, 32), x_m, y_m, 2 * radius_m, 2 * radius_m, 0.0, radius_m,
+                    height_m)
 
 
-def box(x_m: float, y_m: float, length_m: float, width_m: float, yaw_rad: float) -> Obstacle:
+def box(x_m: float, y_m: float, length_m: float, width_m: float, yaw_rad: float,
+        height_m: float = PRISM_HEIGHT_M) -> Obstacle:
     return Obstacle(
         "box",
         rectangle(x_m, y_m, yaw_rad, length_m, width_m),
@@ -49,10 +56,11 @@ def box(x_m: float, y_m: float, length_m: float, width_m: float, yaw_rad: float)
         width_m,
         yaw_rad,
         0.5 * math.hypot(length_m, width_m),
+        height_m,
     )
 
 
-def polygon(points: list[tuple[float, float]]) -> Obstacle:
+def polygon(points: list[tuple[float, float]], height_m: float = PRISM_HEIGHT_M) -> Obstacle:
     from shapely.geometry import Polygon
 
     poly = Polygon(points)
@@ -64,7 +72,8 @@ def polygon(points: list[tuple[float, float]]) -> Obstacle:
     e2 = (corners[2][0] - corners[1][0], corners[2][1] - corners[1][1])
     c = rect.centroid
     bound = max(math.hypot(px - c.x, py - c.y) for px, py in poly.exterior.coords)
-    return Obstacle("polygon", poly, c.x, c.y, math.hypot(*e1), math.hypot(*e2), math.atan2(e1[1], e1[0]), bound)
+    return Obstacle("polygon", poly, c.x, c.y, math.hypot(*e1), math.hypot(*e2), math.atan2(e1[1], e1[0]), bound,
+                    height_m)
 
 
 def rectangle(cx_m: float, cy_m: float, yaw_rad: float, length_m: float, width_m: float) -> Polygon:

@@ -1,0 +1,1 @@
+"""Tests of forestnav.perception (a package: its module names repeat those of other test directories)."""
