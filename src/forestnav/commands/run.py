@@ -77,6 +77,16 @@ def format_summary(s: dict[str, Any]) -> str:
     lines.append(f"  unsafe events {unsafe}" + (" (ticks moving while it should have stopped)" if unsafe else ""))
     if s["stops"]:
         lines.append("  stops: " + ", ".join(f"{k} {v}" for k, v in s["stops"].items()))
+    per = s.get("perception") or {}
+    if "lidar" in per:
+        lidar = per["lidar"]
+        p50 = (lidar.get("time_ms") or {}).get("p50")
+        lines.append(f"  perception: {lidar['scans']} LiDAR scans" + (f" ({p50:.1f} ms each, p50)" if p50 else "")
+                     + f", {sum(lidar['rejected'].values())} rejected")
+    if "camera" in per:
+        cam = per["camera"]
+        lines.append(f"  perception: {cam['frames']} camera frames, {cam['detections']} people detections,"
+                     f" {sum(cam['rejected'].values())} boxes or frames rejected")
     lines.extend(f"  note: {n}" for n in s.get("notes") or ())
     if "error" in s:
         lines.append(f"  run failed: {s['error']}")

@@ -13,10 +13,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from forestnav.config.mounts import SensorMount
 from forestnav.core.types import CameraFrame, Imu, Measurement, PointCloud, Pose2D, State
+from forestnav.perception.camera import CameraIntrinsics
+from forestnav.perception.config import CloudConfig
+
+if TYPE_CHECKING:
+    from forestnav.perception.people import PeopleConfig
 
 ATTITUDE_SMOOTHING = 0.05  # low-pass weight of each IMU sample in the gravity direction (~0.2 s at 100 Hz)
 
@@ -25,9 +30,9 @@ ATTITUDE_SMOOTHING = 0.05  # low-pass weight of each IMU sample in the gravity d
 class PerceptionSettings:
     """What the stage is built from: the profile's perception section and the sensor mounts."""
 
-    cloud: Any = None  # perception.lidar.CloudConfig; None: its defaults
-    people: Any = None  # perception.people.PeopleConfig; None: its defaults
-    camera: Any = None  # perception.camera.CameraIntrinsics; None: the D435's
+    cloud: CloudConfig | None = None  # None: its defaults
+    people: PeopleConfig | None = None  # None: its defaults
+    camera: CameraIntrinsics | None = None  # None: the D435's
     lidar_mount: SensorMount = field(default_factory=SensorMount)
     camera_mount: SensorMount = field(default_factory=SensorMount)
     machine_length_m: float = 2.0  # the footprint the LiDAR sees itself in (the profile's geometry)
@@ -56,7 +61,7 @@ class Perception:
     @property
     def cloud_pipeline(self) -> Any:
         if self._cloud is None:
-            from forestnav.perception.lidar import CloudConfig, CloudPipeline
+            from forestnav.perception.lidar import CloudPipeline
 
             cfg = self.settings.cloud if self.settings.cloud is not None else CloudConfig()
             s = self.settings  # the mount and the footprint are the profile's, not the pipeline section's
@@ -68,7 +73,6 @@ class Perception:
     @property
     def people_pipeline(self) -> Any:
         if self._people is None:
-            from forestnav.perception.camera import CameraIntrinsics
             from forestnav.perception.people import PeopleConfig, PeoplePipeline
 
             s = self.settings
@@ -107,7 +111,7 @@ class Perception:
         for m in clouds:
             boxes = pipeline.process(m, sensor, roll, pitch)
             if boxes is not None:  # a rejected cloud says nothing: the obstacle input goes stale
-                out.append(dataclasses.replace(boxes, heights_m=tuple(float(h) for h in pipeline.last_heights)))
+                out.append(boxes)
         return out
 
     def process(self, now_s: float, measurements: list[Measurement], state: State | None) -> list[Measurement]:
