@@ -59,6 +59,9 @@ class NodeOptions:
     wait_for_recorder_s: float = 0.0  # wait this long for subscribers to the contract topics (a rosbag record)
 
 
+CLOCK_WAIT_S = 30.0  # how long a node on simulated time waits for the first /clock before it ticks anyway
+
+
 @dataclass
 class InputQueue:
     """The loop's Source: what the callbacks converted since the last tick, and what they refused."""
@@ -155,7 +158,17 @@ class ForestnavNode:
         self._services()
         self._publish_markers()
         self._wait_for_recorder(options.wait_for_recorder_s)
+        self._wait_for_clock(CLOCK_WAIT_S)
         self.timer = rospy.Timer(rospy.Duration(1.0 / profile.control_rate_hz), self._on_timer)
+
+    def _wait_for_clock(self, timeout_s: float) -> None:
+        """On simulated time (/use_sim_time) ROS time is 0 until the first /clock: start the timer after it, so
+        its schedule begins on the simulator's clock and not at 0 (on the wall clock this returns at once)."""
+        import time
+
+        deadline = time.monotonic() + timeout_s
+        while self.rospy.get_time() == 0.0 and time.monotonic() < deadline and not self.rospy.is_shutdown():
+            time.sleep(0.01)
 
     def _wait_for_recorder(self, timeout_s: float) -> None:
         """A bag replays only from its first tick: hold the first tick until a recorder hears every contract topic."""
