@@ -270,6 +270,8 @@ SIM_MACHINE_CASES: list[Case] = [
      lambda f: ["sim-machine", f.scenario("obstacles: [{shape: circle, x: 0, y: 0, radius: 1}]\n")],
      "touches obstacles[0]"),
     ("format unknown", lambda f: ["sim-machine", SQUARE, "--gnss-format", "ubx"], "argument --gnss-format"),
+    ("point clouds", lambda f: ["sim-machine", f.scenario("sensors: {lidar: {model: vlp16}}\n")],
+     "sensors.lidar.model: vlp16 is simulated by `forestnav run`"),
     ("out-dir a file", lambda f: ["sim-machine", SQUARE, "--out-dir", str(f.existing)], "is not a directory"),
 ]
 

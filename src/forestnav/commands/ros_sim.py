@@ -26,9 +26,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from forestnav.core.inputs import check_out_dir
     from forestnav.ros.env import import_rospy, init_node
-    from forestnav.sim.scenario import load_scenario
+    from forestnav.sim.scenario import load_scenario, require_oracles
 
     scenario = load_scenario(args.scenario)
+    require_oracles(scenario, "ros-sim")
     if args.out_dir is not None:
         check_out_dir(args.out_dir, "--out-dir")
     rospy = import_rospy()

@@ -30,9 +30,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from forestnav.core.inputs import check_out_dir, check_out_file
     from forestnav.sim.machine import run_sim_machine
-    from forestnav.sim.scenario import load_scenario
+    from forestnav.sim.scenario import load_scenario, require_oracles
 
     scenario = load_scenario(args.scenario)
+    require_oracles(scenario, "sim-machine")
     if args.out_dir is not None:  # checked before the pty and the ports open: the documents are drive's way in
         check_out_dir(args.out_dir, "--out-dir")
         for name in ("machine.yaml", "mission.yaml"):

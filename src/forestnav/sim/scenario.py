@@ -229,6 +229,18 @@ def with_perception(scenario: Scenario, mode: str) -> Scenario:
     return scenario.with_world(sensors=sensors)
 
 
+def require_oracles(scenario: Scenario, command: str) -> None:
+    """Refuse simulated point clouds and depth frames where only boxes and people are served (sim-machine's
+    JSON-line ports, ros-sim's topics): ScenarioError naming the key."""
+    s = scenario.world.sensors
+    for key, model in (("sensors.lidar.model", s.lidar.model), ("sensors.people.model", s.people.model)):
+        if model != "oracle":
+            raise ScenarioError(
+                scenario.source, key, f"{model} is simulated by `forestnav run`; {command} serves LiDAR boxes and"
+                " person detections (docs/detections.md): use model oracle here",
+            )
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
     return parse_scenario(read_text(path), str(path))
