@@ -1,7 +1,7 @@
 """`forestnav ros`: the navigator as a ROS 1 node, on the same assembly and control loop as `drive`.
 
 The core never imports rospy: this module does, and is imported only by the `ros` command. The
-loop ticks on a `rospy.Timer` at the profile's control rate, on ROS time (so `/use_sim_time` and
+loop ticks on `RosTicker` at the profile's control rate, on ROS time (so `/use_sim_time` and
 a `/clock` are honoured); subscriber callbacks only convert and queue, and the tick drains the
 queue as `drive`'s loop drains its device readers.
 
@@ -26,7 +26,7 @@ import json
 import math
 import threading
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,6 +57,50 @@ class NodeOptions:
     odom_frame: str = "odom"
     map_frame: str = "map"
     wait_for_recorder_s: float = 0.0  # wait this long for subscribers to the contract topics (a rosbag record)
+
+
+TICK_POLL_S = 0.002  # how often the ticker reads ROS time: a tick starts at most this late
+
+
+class RosTicker:
+    """Calls `tick(scheduled_s)` every `period_s` of ROS time (the wall clock, or /clock on simulated time) from
+    its own thread, on a fixed grid from the first tick; after a stall the grid moves on to the next slot.
+
+    Written here rather than rospy.Timer: on simulated time rospy's Timer (a Rate over rospy.sleep) now and
+    then never fired at all after the node started, although the node heard /clock (seen in the launch test,
+    intermittently); reading the clock every TICK_POLL_S keeps no state that can go wrong.
+    """
+
+    def __init__(self, get_time: Callable[[], float], period_s: float, tick: Callable[[float], None],
+                 log_error: Callable[[str], None]) -> None:
+        self._get_time, self._period_s, self._tick, self._log_error = get_time, period_s, tick, log_error
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="forestnav-ros-tick", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        period = self._period_s
+        next_s = self._get_time() + period
+        while not self._stop.is_set():
+            now = self._get_time()
+            if now < next_s - 10.0 * period:  # the clock went back (a simulator restarted): start the grid again
+                next_s = now + period
+            if now < next_s:
+                self._stop.wait(TICK_POLL_S)
+                continue
+            try:
+                self._tick(next_s)
+            except Exception as err:  # a tick that fails must not end the ticking: the next one may succeed
+                self._log_error(f"forestnav: tick failed: {type(err).__name__}: {err}")
+            next_s += period
+            late_s = self._get_time() - next_s
+            if late_s > 0.0:
+                next_s += math.ceil(late_s / period) * period
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        if threading.current_thread() is not self._thread:
+            self._thread.join(1.0)
 
 
 CLOCK_WAIT_S = 30.0  # how long a node on simulated time waits for the first /clock before it ticks anyway
@@ -159,7 +203,8 @@ class ForestnavNode:
         self._publish_markers()
         self._wait_for_recorder(options.wait_for_recorder_s)
         self._wait_for_clock(CLOCK_WAIT_S)
-        self.timer = rospy.Timer(rospy.Duration(1.0 / profile.control_rate_hz), self._on_timer)
+        self.timer = RosTicker(lambda: float(rospy.get_time()), 1.0 / profile.control_rate_hz, self._on_tick,
+                               rospy.logerr)
 
     def _wait_for_clock(self, timeout_s: float) -> None:
         """On simulated time (/use_sim_time) ROS time is 0 until the first /clock: start the timer after it, so
@@ -276,13 +321,11 @@ class ForestnavNode:
 
     # ------------------------------------------------------------------ the tick
 
-    def _on_timer(self, event: Any) -> None:
+    def _on_tick(self, scheduled_s: float) -> None:
         if self.rospy.is_shutdown():
             return
         now = float(self.rospy.get_time())
-        expected = getattr(event, "current_expected", None)
-        if expected is not None:  # the timer's own schedule, on ROS time: how late this tick started
-            self.loop.timing.jitter_s.append(abs(now - expected.to_sec()))
+        self.loop.timing.jitter_s.append(abs(now - scheduled_s))  # how late this tick started, on ROS time
         self._before_tick(now)
         self.loop.step(now)
 
