@@ -30,6 +30,7 @@ milliseconds (PCL's progressive morphological filter is C++ and not on PyPI; ope
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -279,21 +280,11 @@ def ground_height(
 
 
 def remove_ground(
-    xyz_m: npt.NDArray[np.float64],
-    *,
-    threshold_m: float = 0.15,
-    cell_m: float = 0.5,
-    half_extent_m: float = 30.0,
-    max_slope_rad: float = math.radians(30.0),
-    seed_tol_m: float = 0.05,
-    cone_cells: int = 2,
-    fit_cells: int = 6,
-    plane_tol_m: float = 0.1,
+    xyz_m: npt.NDArray[np.float64], *, threshold_m: float = 0.15, **ground: Any
 ) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.float64]]:
     """(non-ground mask, ground height per point): a point is non-ground when it lies more than `threshold_m`
-    above the local ground plane (see `ground_height` for the other parameters)."""
-    g = ground_height(xyz_m, cell_m=cell_m, half_extent_m=half_extent_m, max_slope_rad=max_slope_rad,
-                      seed_tol_m=seed_tol_m, cone_cells=cone_cells, fit_cells=fit_cells, plane_tol_m=plane_tol_m)
+    above the local ground plane; `ground` are `ground_height`'s keyword parameters."""
+    g = ground_height(xyz_m, **ground)
     pts = np.asarray(xyz_m)
     return (pts[:, 2] - g > threshold_m) if len(g) else np.zeros(0, dtype=bool), g
 

@@ -34,6 +34,7 @@ import yaml
 
 from forestnav.config.documents import dump_yaml
 from forestnav.config.mission import MissionPlan, mission_to_dict
+from forestnav.config.mounts import SensorMount
 from forestnav.config.profile import MachineProfile, profile_to_dict
 from forestnav.core.errors import ForestnavError
 from forestnav.core.types import (
@@ -49,6 +50,7 @@ from forestnav.core.types import (
     Segment,
 )
 from forestnav.navigator import Tick
+from forestnav.perception.stage import sensor_pose_2d
 from forestnav.record import sink as S
 from forestnav.record.inputs import ENCODERS, UNSUPPORTED
 
@@ -170,7 +172,7 @@ class RunRecorder:
         self._last_cloud_t = -math.inf
         self._cloud: PointCloud | None = None  # the scan to record at this tick (placed with its estimate)
         self._scene_boxes: ObstacleBoxes | None = None
-        self._lidar_mount = (0.0, 0.0, 0.0, 0.0)  # (fwd, left, up, yaw) of the LiDAR on the body
+        self._lidar_mount = SensorMount()  # the LiDAR on the body (the profile's, from setup): places the clouds
         self._last_t = 0.0
         self._setup_recorded = False
         self.ticks = 0
@@ -231,6 +233,7 @@ class RunRecorder:
         if self._setup_recorded:
             raise RecordError("the run's setup is recorded once; a new mission is an input (MissionUpdate)")
         meta = setup_metadata(profile, mission, start_xy)
+        self._lidar_mount = profile.mounts.lidar
         self._setup_recorded = True
         self._push((S.SETUP, meta))
 
@@ -262,14 +265,9 @@ class RunRecorder:
                 self._estop = m.pressed  # type: ignore[union-attr]
         self._push((S.INPUTS, t_s, entries))
 
-    def lidar_mount(self, fwd_m: float, left_m: float, up_m: float, yaw_rad: float) -> None:
-        """Where the LiDAR sits on the body: recorded clouds and their boxes are placed with it."""
-        self._lidar_mount = (fwd_m, left_m, up_m, yaw_rad)
-
     def _sensor_pose(self, pose: Pose2D) -> tuple[float, float, float, float]:
-        fwd, left, up, yaw = self._lidar_mount
-        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        return (pose.x_m + c * fwd - s * left, pose.y_m + s * fwd + c * left, up, pose.yaw_rad + yaw)
+        p = sensor_pose_2d(pose, self._lidar_mount)
+        return (p.x_m, p.y_m, self._lidar_mount.up_m, p.yaw_rad)
 
     def _perception_rows(self, tick: Tick) -> None:
         cloud, boxes = self._cloud, self._scene_boxes
