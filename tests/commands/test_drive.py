@@ -134,3 +134,21 @@ def test_no_rtk_fix_within_the_timeout_exits_2_with_nothing_moved(tmp_path: Path
     assert lines[-1].startswith("forestnav: error: not ready within 3 s: GNSS fix is rtk_float"), lines
     assert "nothing moved" in lines[-1]
     assert r.sim_summary["distance_m"] < 0.01 and r.sim_summary["mcu_frames"] > 0
+
+
+@pytest.mark.parametrize(("flag", "url", "fragment"), [
+    ("--lidar", "udp://0.0.0.0:velodyne", "the port must be a number"),
+    ("--lidar", "udp://0.0.0.0:70000", "0..65535"),
+    ("--lidar", "ftp://example/scan", "expected udp://HOST:PORT or a .pcap file"),
+    ("--camera", "rs://front", "expected realsense://[SERIAL]"),
+])  # fmt: skip
+def test_a_mistyped_lidar_or_camera_url_is_refused_before_any_device_opens(
+    capsys: pytest.CaptureFixture[str], docs: tuple[Path, Path], flag: str, url: str, fragment: str
+) -> None:
+    doc = yaml.safe_load(docs[0].read_text())
+    del doc["devices"]["obstacles"], doc["devices"]["people"]
+    doc["devices"]["lidar" if flag == "--camera" else "camera"] = "realsense://" if flag == "--lidar" else "udp://:2368"
+    docs[0].write_text(yaml.safe_dump(doc))
+    code, err = run_cli(capsys, "drive", "--machine", str(docs[0]), "--mission", str(docs[1]), flag, url, "--dry-run")
+    assert code == 2
+    one_line(err, flag.lstrip("-").join(("devices.", "")), url, fragment)  # not the receiver's closed port

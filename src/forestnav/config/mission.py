@@ -60,6 +60,22 @@ MISSION_KEYS = ["name", "description", "datum", "declination_deg", "declination_
 
 
 @dataclass(frozen=True)
+class WorkArea:
+    """The area to work (mulch), local metres: an outer ring and holes, each an open ring of (x, y).
+
+    Set by an area mission (`area:` in a scenario, or the `area:` a `plan-area` mission carries); coverage is
+    measured against it. `polygon()` gives the shapely polygon (holes cut out)."""
+
+    boundary: tuple[tuple[float, float], ...]
+    holes: tuple[tuple[tuple[float, float], ...], ...] = ()
+
+    def polygon(self) -> Any:
+        from shapely.geometry import Polygon
+
+        return Polygon(self.boundary, self.holes)
+
+
+@dataclass(frozen=True)
 class MissionPlan:
     """A validated mission: the local frame, the waypoints in it and the work area."""
 
@@ -71,6 +87,7 @@ class MissionPlan:
     description: str = ""
     source: str = "<mission>"
     has_datum: bool = False  # the datum was given, not defaulted
+    area: WorkArea | None = None  # an area mission's work area (its waypoints are the planned passes)
 
     @property
     def frame(self) -> LocalFrame:

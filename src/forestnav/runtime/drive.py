@@ -63,6 +63,10 @@ def check_devices(profile: MachineProfile, dry_run: bool) -> None:
             other = "lidar" if key == "obstacles" else "camera"
             raise StartupError(f"{profile.source}: devices.{key} and devices.{other} both set: give one source"
                                f" of {key}")
+    if d.lidar:
+        lidar_endpoint(d.lidar)  # a mistyped URL is refused before any other device opens
+    if d.camera:
+        camera_endpoint(d.camera)
     if not dry_run and not d.port:
         missing.append("devices.port (--port)")
     if missing:
@@ -165,25 +169,42 @@ def _age(now_s: float, t_s: float | None) -> float | None:
     return None if t_s is None else round(now_s - t_s, 4)
 
 
-def open_lidar(url: str, clock: Callable[[], float], d: Any) -> Any:
-    """A VLP-16 source: `udp://HOST:PORT` (live) or a .pcap capture (replayed at its own pace)."""
-    from forestnav.drivers.velodyne import PORT, PcapCloudSource, VelodyneUdpSource
+def lidar_endpoint(url: str) -> tuple[str, str, int] | Path:
+    """`devices.lidar` read without opening anything: ("udp", host, port) or the .pcap file; StartupError if neither."""
+    from forestnav.drivers.velodyne import PORT
 
     if url.startswith("udp://"):
         host, _, port = url[len("udp://"):].rpartition(":")
-        try:
-            port_n = int(port) if port else PORT
-        except ValueError:
-            raise StartupError(f"devices.lidar: {url!r}: the port must be a number (udp://0.0.0.0:2368)") from None
-        src: Any = VelodyneUdpSource(host or "0.0.0.0", port_n, clock=clock, reopen_interval_s=d.reopen_interval_s,
-                                     lost_after_s=d.lost_after_s)
-    elif url.endswith(".pcap") or Path(url).is_file():
+        if port and (not port.isdigit() or int(port) > 65535):
+            raise StartupError(f"devices.lidar: {url!r}: the port must be a number in 0..65535 (udp://0.0.0.0:2368)")
+        return "udp", host or "0.0.0.0", int(port) if port else PORT
+    if url.endswith(".pcap") or Path(url).is_file():
         from forestnav.core.inputs import check_input_file
 
         check_input_file(Path(url), "devices.lidar")
-        src = PcapCloudSource(url, clock)
+        return Path(url)
+    raise StartupError(f"devices.lidar: {url!r}: expected udp://HOST:PORT or a .pcap file")
+
+
+def camera_endpoint(url: str) -> tuple[str, str | None] | Path:
+    """`devices.camera` read without opening anything: ("realsense", serial or None) or a folder of .npz frames."""
+    if url.startswith("realsense://"):
+        return "realsense", url[len("realsense://"):] or None
+    if Path(url).is_dir():
+        return Path(url)
+    raise StartupError(f"devices.camera: {url!r}: expected realsense://[SERIAL] or a folder of .npz frames")
+
+
+def open_lidar(url: str, clock: Callable[[], float], d: Any) -> Any:
+    """A VLP-16 source: `udp://HOST:PORT` (live) or a .pcap capture (replayed at its own pace)."""
+    from forestnav.drivers.velodyne import PcapCloudSource, VelodyneUdpSource
+
+    end = lidar_endpoint(url)
+    if isinstance(end, Path):
+        src: Any = PcapCloudSource(str(end), clock)
     else:
-        raise StartupError(f"devices.lidar: {url!r}: expected udp://HOST:PORT or a .pcap file")
+        src = VelodyneUdpSource(end[1], end[2], clock=clock, reopen_interval_s=d.reopen_interval_s,
+                                lost_after_s=d.lost_after_s)
     src.open()
     return src
 
@@ -192,14 +213,13 @@ def open_camera(url: str, clock: Callable[[], float], d: Any) -> Any:
     """A depth camera: `realsense://[SERIAL]` (the realsense extra) or a folder of recorded .npz frames."""
     from forestnav.drivers.realsense import RealSenseSource, RecordedFramesSource
 
-    if url.startswith("realsense://"):
-        src: Any = RealSenseSource(clock, serial=url[len("realsense://"):] or None,
-                                   reopen_interval_s=d.reopen_interval_s, lost_after_s=d.lost_after_s)
-        src.open()  # DriverError: no pyrealsense2 or no camera, before anything moves
-        return src
-    if Path(url).is_dir():
-        return RecordedFramesSource(url, clock)
-    raise StartupError(f"devices.camera: {url!r}: expected realsense://[SERIAL] or a folder of .npz frames")
+    end = camera_endpoint(url)
+    if isinstance(end, Path):
+        return RecordedFramesSource(str(end), clock)
+    src: Any = RealSenseSource(clock, serial=end[1], reopen_interval_s=d.reopen_interval_s,
+                               lost_after_s=d.lost_after_s)
+    src.open()  # DriverError: no pyrealsense2 or no camera, before anything moves
+    return src
 
 
 class DriveSession:
