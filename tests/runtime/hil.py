@@ -14,6 +14,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -71,6 +72,10 @@ class HilRun:
         self.drive: subprocess.Popen[str] | None = None
         self.announce: dict[str, Any] = {}
         self.drive_started_s = 0.0
+        self.ready_s: float | None = None  # when drive said READY (monotonic): kills are timed from it
+        self._err_lines: list[str] = []
+        self._out_lines: list[str] = []
+        self._readers: list[threading.Thread] = []
         self.killed = False
         self.drive_summary: dict[str, Any] | None = None
         self.drive_code: int | None = None
@@ -104,12 +109,28 @@ class HilRun:
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=self.dir,
         )  # fmt: skip
         self.drive_started_s = time.monotonic()
+        # both pipes drained as drive writes (a full pipe would stall it), stderr watched for READY
+        assert self.drive.stdout is not None and self.drive.stderr is not None
+        pipes = ((self.drive.stdout, self._out_lines), (self.drive.stderr, self._err_lines))
+        self._readers = [threading.Thread(target=self._read, args=p, daemon=True) for p in pipes]
+        for t in self._readers:
+            t.start()
+
+    def _read(self, pipe: Any, lines: list[str]) -> None:
+        for line in pipe:
+            if self.ready_s is None and "drive: READY" in line:
+                self.ready_s = time.monotonic()
+            lines.append(line)
 
     def poll_kill(self) -> None:
-        """Signal drive once it has run `kill_drive_after_s` (SIGKILL: no chance to zero anything itself)."""
-        if self.kill_drive_after_s is None or self.killed or self.drive is None:
+        """Signal drive `kill_drive_after_s` after it said READY (SIGKILL: no chance to zero anything itself).
+
+        Timed from READY, not from the process's start: on a loaded machine the start-up (imports, the
+        kernels' warm-up, the wait for a fix) takes seconds more, and a signal timed from the start would land
+        before the machine moved, or before drive had set its handlers."""
+        if self.kill_drive_after_s is None or self.killed or self.drive is None or self.ready_s is None:
             return
-        if time.monotonic() - self.drive_started_s >= self.kill_drive_after_s:
+        if time.monotonic() - self.ready_s >= self.kill_drive_after_s:
             self.drive.send_signal(self.kill_signal)
             self.killed = True
 
@@ -119,10 +140,11 @@ class HilRun:
     def finish(self, timeout_s: float = 240.0, linger_s: float = 0.0) -> None:
         """Wait for drive, then (after `linger_s`) stop sim-machine with SIGINT and read both summaries."""
         assert self.drive is not None and self.sim is not None
-        out, err = self.drive.communicate(timeout=timeout_s)
-        self.drive_code = self.drive.returncode
-        self.drive_err = err
-        self.drive_out = out
+        self.drive_code = self.drive.wait(timeout=timeout_s)
+        for t in self._readers:
+            t.join(timeout=10)  # drive has exited: its pipes end
+        self.drive_out, self.drive_err = "".join(self._out_lines), "".join(self._err_lines)
+        out = self.drive_out
         if any(ln.startswith("{") for ln in out.splitlines()):
             self.drive_summary = last_json(out)
         if linger_s:

@@ -38,8 +38,8 @@ def hil(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, HilRun]]
         HilRun("gnss_loss", SCENARIOS / "hil" / "gnss_loss.yaml", work, gnss_format="nmea"),
         HilRun("silent_people", SCENARIOS / "hil" / "silent_people.yaml", work, gnss_format="sbp"),
         HilRun("garbage_obstacles", SCENARIOS / "hil" / "garbage_obstacles.yaml", work, gnss_format="nmea"),
-        HilRun("killed", SCENARIOS / "hil" / "line.yaml", work, gnss_format="sbp", kill_drive_after_s=15.0),
-        HilRun("dry_run", SCENARIOS / "hil" / "line.yaml", work, gnss_format="sbp", kill_drive_after_s=8.0,
+        HilRun("killed", SCENARIOS / "hil" / "line.yaml", work, gnss_format="sbp", kill_drive_after_s=12.0),
+        HilRun("dry_run", SCENARIOS / "hil" / "line.yaml", work, gnss_format="sbp", kill_drive_after_s=4.0,
                kill_signal=signal.SIGINT, drive_args=("--autostart", "--dry-run", "--record", "dry.mcap")),
     ]
     run_all(runs)
