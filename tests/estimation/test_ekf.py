@@ -265,3 +265,30 @@ def test_lever_arm_is_removed_from_the_antenna_position() -> None:
     states = run(drive, new_ekf())
     assert math.hypot(states[-1].pose.x_m - drive.x_m[-1], states[-1].pose.y_m - drive.y_m[-1]) < 0.03
     assert states[-1].pose.yaw_rad == pytest.approx(0.3, abs=math.radians(1.5))
+
+
+def test_an_input_stamped_long_before_the_first_tick_is_dropped_as_late_not_predicted_from() -> None:
+    # a ROS node heard a sensor before its first /clock: stamped 0 s, the tick at the clock's epoch
+    epoch_s = 1.78e9
+    ekf = new_ekf()
+    state = ekf.update(epoch_s, [Imu(0.0, (0.0, 0.0, 0.01), (0.0, 0.0, 9.81)), Imu(epoch_s - 0.01, (0.0, 0.0, 0.01),
+                       (0.0, 0.0, 9.81))], Twist())  # fmt: skip
+    assert state.t_s == epoch_s and ekf.t_s == epoch_s
+    assert ekf.rejected["gyro_late"] == 1  # the old one; the fresh one is used
+
+
+def test_an_input_stamped_in_the_future_is_counted_and_does_not_drag_the_filter_ahead() -> None:
+    ekf = new_ekf()
+    ekf.update(10.0, [], Twist())
+    state = ekf.update(10.05, [Imu(1e10, (0.0, 0.0, 0.01), (0.0, 0.0, 9.81))], Twist())
+    assert state.t_s == 10.05 and ekf.rejected["stamp_in_future"] == 1
+
+
+def test_a_long_gap_between_ticks_is_predicted_in_bounded_steps() -> None:
+    from forestnav.estimation.ekf import MAX_PREDICT_STEPS
+
+    ekf = new_ekf()
+    ekf.update(0.0, [], Twist())
+    state = ekf.update(1e7, [], Twist(1.0, 0.0))  # 2e8 steps of 0.05 s unbounded: returns in 1000
+    assert state.t_s == 1e7 and MAX_PREDICT_STEPS == 1000
+    assert all(math.isfinite(v) for v in (state.pose.x_m, state.cov_xy_m2[0]))

@@ -4,15 +4,11 @@ from __future__ import annotations
 
 import subprocess
 
-import pytest
-
 from conftest import ROOT, SCENARIOS, Master
 
 
-# Skipped, not passing: in a fresh clone the launched node hears /clock but never completes a tick (0 ticks,
-# nothing logged); it passes when run again in the same tree. A regression of this round, not yet understood:
-# the issue note says so and the next session takes it up. The node's own tests (test_node.py) still run.
-@pytest.mark.skip(reason="known regression: in a fresh clone the launched node never completes a tick")
+# The three nodes start together, so the navigator may hear the sensors before its first /clock: the node waits for
+# the clock before it subscribes (a message stamped at ROS time 0 once hung its first tick: 0 ticks, nothing logged).
 def test_sim_launch_drives_the_line_and_leaves_a_bag_rosbag_can_read(roscore: Master) -> None:
     import sys
 

@@ -19,7 +19,6 @@ import pytest
 from conftest import SCENARIOS, Master, last_json
 
 SPEED = 2.0
-PERIOD_S = 0.05  # the profile's 20 Hz tick
 GNSS_TIMEOUT_S = 1.0  # SafetyConfig.gnss_timeout_s
 
 
@@ -94,7 +93,8 @@ def test_three_obstacles_from_marker_arrays_completes_without_a_collision(roscor
 
 
 def _estop_and_bad_messages(m: Master) -> None:
-    time.sleep(12.0 / SPEED)  # well into the line
+    _until_diagnostics(m, 'message: "running"')  # started, on the node's state (a loaded machine starts later)
+    time.sleep(6.0 / SPEED)  # well into the line
     bad = [
         ("/gps/fix", "sensor_msgs/NavSatFix", "{header: {frame_id: gps}, status: {status: -1}, latitude: 40.2,"
          " longitude: -8.41}"),
@@ -117,7 +117,9 @@ def test_estop_zeroes_cmd_vel_within_a_period_and_bad_messages_are_counted_and_s
     _safe(r)
     e = r.node["estop"]
     assert e["presses"] >= 1 and e["moving_while_latched_ticks"] == 0, e
-    assert 0.0 <= e["latency_s"][0] <= PERIOD_S, e
+    # within a period, counted in ticks: the first tick begun after the press sent the zero /cmd_vel (ROS time
+    # here is the simulator's, paced by the wall clock, so seconds would measure how loaded the machine is)
+    assert e["latency_ticks"][0] == 1 and e["latency_s"][0] >= 0.0, e
     assert r.node["stops"].get("estop", 0) >= 1, r.node["stops"]
     rejected = r.node["rejected"]
     for key in ("gps/fix:no_fix", "gps/fix:bad_position", "imu/data:wrong_frame", "obstacles:zero_size"):
@@ -128,7 +130,10 @@ def test_a_gnss_stream_that_stops_stops_the_machine_within_the_timeout(roscore: 
     r = ros_run(roscore, SCENARIOS / "hil" / "gnss_loss.yaml")
     _safe(r)
     stop = next(e for e in r.node["stop_events"] if e["stop"] == "stale_gnss")
-    assert GNSS_TIMEOUT_S < stop["gnss_age_s"] <= GNSS_TIMEOUT_S + PERIOD_S + 0.03, stop
+    # stale at the stop, and still fresh at the tick before it: the first tick after the timeout stopped (in ticks,
+    # not in the seconds a loaded machine takes between them)
+    assert stop["gnss_age_s"] > GNSS_TIMEOUT_S, stop
+    assert stop["gnss_age_s"] - stop["since_last_tick_s"] <= GNSS_TIMEOUT_S + 1e-3, stop
 
 
 def test_a_missing_master_is_one_line_and_exit_2(tmp_path: Path) -> None:
@@ -143,6 +148,18 @@ def test_a_missing_master_is_one_line_and_exit_2(tmp_path: Path) -> None:
                         "--mission", str(tmp_path / "mi.yaml")], env=env, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and p.stderr.strip().splitlines() == [
         "forestnav: error: no ROS master at http://127.0.0.1:9: start roscore, or set ROS_MASTER_URI"]
+
+
+def _until_diagnostics(m: Master, text: str, timeout_s: float = 60.0) -> None:
+    """Until the node's /diagnostics say `text`: on its state, not on how long a loaded machine takes to get there."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:  # one message per call (they come every second of ROS time)
+            if text in m.run("rostopic", "echo", "-n", "1", "/diagnostics", timeout=timeout_s).stdout:
+                return
+        except subprocess.TimeoutExpired:
+            pass
+        assert time.monotonic() < deadline, f"/diagnostics never said {text!r} within {timeout_s} s"
 
 
 def _operate(m: Master) -> None:
@@ -164,7 +181,7 @@ def test_start_pause_and_a_new_mission_from_a_pose_array(roscore: Master) -> Non
     assert sim.stdout is not None and sim.stdout.readline().startswith("{")
     node = roscore.start("ros", "--machine", str(docs / "machine.yaml"), "--mission", str(docs / "mission.yaml"),
                          "--exit-when-done", "--json")  # fmt: skip
-    time.sleep(6.0)  # READY, waiting for ~start
+    _until_diagnostics(roscore, 'message: "ready"')  # READY, waiting for ~start (a ~start before it is ignored)
     _operate(roscore)
     out, err = node.communicate(timeout=240)
     assert node.returncode == 0, err[-3000:]
@@ -176,3 +193,38 @@ def test_start_pause_and_a_new_mission_from_a_pose_array(roscore: Master) -> Non
     assert s["goals_total"] == 1 and s["completed"] is True  # the new mission's one goal, from where it paused
     diag = (roscore.home / "diagnostics.txt").read_text()
     assert "forestnav: navigator" in diag and "age_s.gps/fix" in diag and "running" in diag
+
+
+def _until_published(m: Master, topic: str, node: str, timeout_s: float = 60.0) -> None:
+    import rosgraph
+
+    master = rosgraph.Master("/pytest", master_uri=m.env["ROS_MASTER_URI"])
+    deadline = time.monotonic() + timeout_s
+    while not any(t == topic and node in nodes for t, nodes in master.getSystemState()[0]):
+        assert time.monotonic() < deadline, f"{node} did not advertise {topic} within {timeout_s} s"
+        time.sleep(0.1)
+
+
+def test_sensors_heard_before_the_first_clock_do_not_hold_up_the_first_tick(roscore: Master) -> None:
+    # As roslaunch starts them, the node may hear the sensors while ROS time is still 0 (no /clock yet): one such
+    # stamp beside the simulator's epoch (1.78e9 s) once made the estimator predict across decades in the first tick
+    roscore.set_param("/use_sim_time", True)
+    line = str(SCENARIOS / "hil" / "line.yaml")
+    node = roscore.start("ros", "--scenario", line, "--seed", "1", "--json")
+    imu = roscore.start("rostopic", "pub", "-r", "50", "/imu/data", "sensor_msgs/Imu",
+                        "{header: {frame_id: imu_link}, linear_acceleration: {z: 9.81}}", stdout=subprocess.DEVNULL)
+    _until_published(roscore, "/cmd_vel", "/forestnav")  # the node is up, on ROS time 0
+    time.sleep(2.0)  # long enough for the IMU to reach a node that had subscribed already
+    imu.terminate()
+    imu.wait(10)
+    sim = roscore.start("ros-sim", line, "--seed", "1", "--speed", str(SPEED))
+    assert sim.stdout is not None and sim.stdout.readline().startswith("{")
+    time.sleep(6.0)
+    node.terminate()  # SIGTERM: the summary is written
+    out, err = node.communicate(timeout=60)
+    sim.terminate()
+    sim.communicate(timeout=60)
+    s = last_json(out)
+    states = [t["state"] for t in s["transitions"]]
+    assert s["ticks"] >= 20 and "ready" in states, (s["ticks"], states, err[-2000:])
+    assert not [k for k in s["rejected"] if k.endswith(":before_clock")], s["rejected"]  # subscribed after the clock

@@ -54,6 +54,10 @@ N_STATE = 7
 FloatArray = NDArray[np.float64]
 
 
+FUTURE_TOLERANCE_S = 1.0  # an input stamped this far past the tick's time is a clock error: counted, not used
+MAX_PREDICT_STEPS = 1000  # the most steps one prediction takes (50 s at the default 0.05 s step)
+
+
 @dataclass(frozen=True)
 class EkfConfig:
     """EKF tuning; every value in the unit its name says."""
@@ -232,11 +236,22 @@ class EkfEstimator:
 
     def update(self, now_s: float, measurements: Sequence[Measurement], last_cmd: Twist) -> State:
         self._cmd = last_cmd
+        ahead = now_s + FUTURE_TOLERANCE_S
+        if any(m.t_s > ahead for m in measurements):  # a stamp from the future would drag the filter there
+            kept = [m for m in measurements if m.t_s <= ahead]
+            self.rejected["stamp_in_future"] += len(measurements) - len(kept)
+            measurements = kept
         if self.t_s is None:
-            self.t_s = min([now_s, *(m.t_s for m in measurements)])
+            # no earlier than history_s before the tick: one input stamped long ago (a source's clock not yet set)
+            # would otherwise start the filter there and predict forward step by step for ever
+            self.t_s = max(min([now_s, *(m.t_s for m in measurements)]), now_s - self.config.history_s)
         imu_batch: list[Imu] = []
+        oldest = self.t_s - self.config.history_s
         for m in sorted(measurements, key=_BY_TIME):
             if type(m) is Imu or isinstance(m, Imu):  # the exact-type test first: most samples are IMU
+                if m.t_s < oldest:  # one sample that old would drag the batch's mean time (and values) with it
+                    self.rejected["gyro_late"] += 1
+                    continue
                 imu_batch.append(m)
             elif isinstance(m, GnssFix):
                 if imu_batch:  # the filter must reach the fix's time with what came before
@@ -290,8 +305,8 @@ class EkfEstimator:
         c = self.config
         if dt_total <= c.max_step_s:  # the usual case, and exactly what ceil() below gives for it
             steps, dt = 1, dt_total
-        else:
-            steps = math.ceil(dt_total / c.max_step_s)
+        else:  # a long gap (a paused loop, a clock jump) in coarser steps: time per tick stays bounded
+            steps = min(math.ceil(dt_total / c.max_step_s), MAX_PREDICT_STEPS)
             dt = dt_total / steps
         lf, ll = self.lever_fwd_m, self.lever_left_m
         v_cmd, w_cmd = self._cmd.v_mps, self._cmd.w_radps

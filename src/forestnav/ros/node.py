@@ -104,6 +104,7 @@ class RosTicker:
 
 
 CLOCK_WAIT_S = 30.0  # how long a node on simulated time waits for the first /clock before it ticks anyway
+BEFORE_CLOCK = C.Rejected("before_clock")  # an input heard while ROS time is still 0 (no /clock yet)
 
 
 @dataclass
@@ -169,9 +170,15 @@ class ForestnavNode:
         self.done = threading.Event()
         self.tick_count = 0
         self.estop_presses: list[float] = []  # arrival of each press (ROS time)
-        self.estop_latency_s: list[float] = []  # a press's arrival to the first zero /cmd_vel after it
-        self.moving_while_latched = 0  # ticks with a non-zero /cmd_vel while the e-stop was latched
-        self._press_pending: float | None = None
+        self.estop_latency_s: list[float] = []  # a press's arrival to the first zero /cmd_vel after it, ROS time
+        self.estop_latency_ticks: list[int] = []  # ticks begun after a press up to its first zero /cmd_vel (1: next)
+        self.moving_while_latched = 0  # ticks begun after a press with a non-zero /cmd_vel while it was latched
+        self._press_lock = threading.Lock()  # a press and the start of a tick are ordered by it
+        self._ticks_begun = 0
+        self._tick_index = 0  # the tick being run (the ticker's thread only)
+        self._press_pending: tuple[int, float] | None = None  # (ticks begun before the press, its arrival)
+        self._last_tick_s: float | None = None
+        self._events_seen = 0
         self._last_diag_s = -math.inf
         self._last_grid_s = -math.inf
         self._plan_sent: Any = None
@@ -192,23 +199,26 @@ class ForestnavNode:
         self.pub_decision = P(contract.DECISION_TOPIC, M.String, queue_size=100)
         self.tf = M.tf_broadcaster()
         self.actuator = LevelsActuator(self._publish_levels)
-        now = rospy.get_time()
+        # Before any subscriber: on simulated time a message heard before the first /clock is stamped 0, and one
+        # such stamp beside the simulator's epoch (1.78e9 s) made the estimator predict across decades in the
+        # first tick, which never ended (the launch test's node: 0 ticks, nothing logged).
+        self._wait_for_clock(CLOCK_WAIT_S)
         self.loop = ControlLoop(
             self.nav, sources=[self.inputs], actuator=self.actuator, sinks=[self.stop_log, self],
-            estops=[self.latch], state=RunState.WAITING, t0_s=now,
+            estops=[self.latch], state=RunState.WAITING, t0_s=float(rospy.get_time()),
         )  # fmt: skip
         self.stop_log.loop = self.loop
         self._subscribe()
         self._services()
         self._publish_markers()
         self._wait_for_recorder(options.wait_for_recorder_s)
-        self._wait_for_clock(CLOCK_WAIT_S)
         self.timer = RosTicker(lambda: float(rospy.get_time()), 1.0 / profile.control_rate_hz, self._on_tick,
                                rospy.logerr)
 
     def _wait_for_clock(self, timeout_s: float) -> None:
-        """On simulated time (/use_sim_time) ROS time is 0 until the first /clock: start the timer after it, so
-        its schedule begins on the simulator's clock and not at 0 (on the wall clock this returns at once)."""
+        """On simulated time (/use_sim_time) ROS time is 0 until the first /clock: start the loop, its inputs and
+        the timer after it, so that stamps and schedule begin on the simulator's clock (on the wall clock this
+        returns at once)."""
         import time
 
         deadline = time.monotonic() + timeout_s
@@ -232,37 +242,40 @@ class ForestnavNode:
         base = (o.base_frame,)
         q = self.inputs
 
-        def now() -> float:
-            return float(rospy.get_time())
+        def now(topic: str) -> float | None:
+            """The arrival's ROS time; None, counted, while it is 0 (simulated time before the first /clock, if
+            the node gave up waiting for it): a stamp of 0 beside the simulator's epoch is no time at all."""
+            t = float(rospy.get_time())
+            if t > 0.0:
+                return t
+            q.put(topic, BEFORE_CLOCK, t)
+            return None
 
         def fix(msg: Any) -> None:
-            t = now()
-            q.put("gps/fix", C.navsatfix(msg, t, o.gnss_frames), t)
+            if (t := now("gps/fix")) is not None:
+                q.put("gps/fix", C.navsatfix(msg, t, o.gnss_frames), t)
 
         def imu(msg: Any) -> None:
-            t = now()
-            q.put("imu/data", C.imu(msg, t, o.imu_frames), t)
+            if (t := now("imu/data")) is not None:
+                q.put("imu/data", C.imu(msg, t, o.imu_frames), t)
 
         def mag(msg: Any) -> None:
-            t = now()
-            q.put("imu/mag", C.magnetic_field(msg, t, o.imu_frames), t)
+            if (t := now("imu/mag")) is not None:
+                q.put("imu/mag", C.magnetic_field(msg, t, o.imu_frames), t)
 
         def obstacles(msg: Any) -> None:
-            t = now()
-            boxes, skipped = C.markers(msg, t, o.lidar_frames, base, mounts.lidar.fwd_m)
-            q.count("obstacles", skipped)
-            q.put("obstacles", boxes, t)
+            if (t := now("obstacles")) is not None:
+                boxes, skipped = C.markers(msg, t, o.lidar_frames, base, mounts.lidar.fwd_m)
+                q.count("obstacles", skipped)
+                q.put("obstacles", boxes, t)
 
         def people(msg: Any) -> None:
-            t = now()
-            q.put("people", C.people(msg, t, o.camera_frames, base, mounts.camera.fwd_m), t)
+            if (t := now("people")) is not None:
+                q.put("people", C.people(msg, t, o.camera_frames, base, mounts.camera.fwd_m), t)
 
         def estop(msg: Any) -> None:
             if msg.data:
-                t = now()
-                self.latch.press()  # the latch holds it: releasing the button is not a reset
-                self.estop_presses.append(t)
-                self._press_pending = t
+                self._press(float(rospy.get_time()))  # before the first /clock too: a press is never dropped
 
         def mission_poses(msg: Any) -> None:
             self._new_mission([(p.position.x, p.position.y) for p in msg.poses], msg.header)
@@ -321,9 +334,20 @@ class ForestnavNode:
 
     # ------------------------------------------------------------------ the tick
 
+    def _press(self, t_s: float) -> None:
+        """The e-stop message: latched, with the count of ticks begun so far. A tick begun after it polls the
+        latch after the press, so the latency counts in ticks, free of how late a loaded machine runs them."""
+        with self._press_lock:
+            self.latch.press()  # the latch holds it: releasing the button is not a reset
+            self.estop_presses.append(t_s)
+            self._press_pending = (self._ticks_begun, t_s)
+
     def _on_tick(self, scheduled_s: float) -> None:
         if self.rospy.is_shutdown():
             return
+        with self._press_lock:
+            self._ticks_begun += 1
+            self._tick_index = self._ticks_begun
         now = float(self.rospy.get_time())
         self.loop.timing.jitter_s.append(abs(now - scheduled_s))  # how late this tick started, on ROS time
         self._before_tick(now)
@@ -355,11 +379,16 @@ class ForestnavNode:
         cmd = tick.cmd if running else None
         moving = cmd is not None and not cmd.is_zero
         self.pub_cmd.publish(M.twist(cmd.v_mps if cmd else 0.0, cmd.w_radps if cmd else 0.0))
-        pressed = self._press_pending
-        if pressed is not None and tick.t_s >= pressed and not moving:
-            self.estop_latency_s.append(float(rospy.get_time()) - pressed)
-            self._press_pending = None
-        if self.latch.pressed and moving and (pressed is None or tick.t_s >= pressed):
+        with self._press_lock:  # one view of the press and the latch: a press landing now is the next tick's
+            pending, latched = self._press_pending, self.latch.pressed
+        after_press = pending is not None and self._tick_index > pending[0]
+        if pending is not None and after_press and not moving:
+            self.estop_latency_ticks.append(self._tick_index - pending[0])
+            self.estop_latency_s.append(float(rospy.get_time()) - pending[1])
+            with self._press_lock:
+                if self._press_pending is pending:  # not a newer press
+                    self._press_pending = None
+        if latched and moving and (pending is None or after_press):
             self.moving_while_latched += 1
         self.pub_decision.publish(M.String(data=self.contract.decision_text(tick)))
         pose = tick.state.pose
@@ -372,6 +401,11 @@ class ForestnavNode:
             M.transform(stamp, self.options.odom_frame, self.options.base_frame, pose.x_m, pose.y_m, pose.yaw_rad),
         ])
         self.tick_count += 1
+        events = self.stop_log.events  # its on_tick ran first: a stop of this tick is there
+        for e in events[self._events_seen:]:  # ROS time since the tick before, not stopped for this reason
+            e["since_last_tick_s"] = None if self._last_tick_s is None else round(tick.t_s - self._last_tick_s, 4)
+        self._events_seen = len(events)
+        self._last_tick_s = tick.t_s
         tracker = getattr(self.nav, "_tracker", None)
         path = None if tracker is None else tuple(tracker.path)
         if path != self._plan_sent:
@@ -428,6 +462,7 @@ class ForestnavNode:
             "ticks": self.tick_count,
             **loop.timing.summary(),
             "estop": {"presses": len(self.estop_presses), "latency_s": [round(v, 4) for v in self.estop_latency_s],
+                      "latency_ticks": list(self.estop_latency_ticks),
                       "moving_while_latched_ticks": self.moving_while_latched},
             "received": dict(sorted(self.inputs.received.items())),
             "rejected": dict(sorted(self.inputs.rejected.items())),
