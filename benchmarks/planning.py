@@ -4,7 +4,8 @@
 
 (a) thesis §5.2.2.1 study: random scenarios (200 by default) on the occupancy grid, the `astar`
     planner with the thesis weights: planning time against path length and against the number of
-    obstacles, plus reference-vs-real length; plots (PNG) in --out.
+    obstacles, plus reference-vs-real length; plots (PNG) in --out. On the same scenarios, interleaved,
+    the `line` weight set (the default: the line cost in g): its time and the ratio line / thesis.
 (b) head to head on the same 400 x 400 grids with 25 % random obstacles, start and goal in opposite
     corners: forestnav `astar` with weights (1, 0, 0) (exact 8-connected, no corner cutting, checked
     against scipy's Dijkstra) against `pyastar2d` (C++, diagonal steps charged 1, corners cut) and
@@ -26,6 +27,7 @@ Needs pyastar2d and scikit-image for (b); they are optional and reported missing
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import json
 import math
@@ -45,7 +47,15 @@ from forestnav.core.errors import ForestnavError
 from forestnav.core.progress import Progress, track, wanted
 from forestnav.core.types import ObstacleBox, Pose2D, Segment
 from forestnav.mapping.grid import OccupancyGrid
-from forestnav.planning.astar import EXACT_WEIGHTS, AStarPlanner, astar, is_valid_path, warm_up
+from forestnav.planning.astar import (
+    EXACT_WEIGHTS,
+    LINE_WEIGHTS,
+    THESIS_WEIGHTS,
+    AStarPlanner,
+    astar,
+    is_valid_path,
+    warm_up,
+)
 from forestnav.planning.dstar_lite import DStarLite
 
 
@@ -72,7 +82,9 @@ def dijkstra_cost(blocked: npt.NDArray[np.bool_], start: tuple[int, int], goal: 
 # --------------------------------------------------------------------------- (a) thesis study
 def thesis_study(rng: np.random.Generator, n: int, out_dir: Path | None, *, progress: bool = False) -> dict[str, Any]:
     rows: list[dict[str, float]] = []
-    planner = AStarPlanner()
+    planner = AStarPlanner(THESIS_WEIGHTS)
+    line_planner = AStarPlanner(LINE_WEIGHTS)
+    line_ms: list[float] = []
     failures = 0
     bar = Progress(n, "(a) thesis study", enabled=progress, unit="scenario")  # stderr, on a terminal only
     while len(rows) + failures < n:
@@ -91,6 +103,9 @@ def thesis_study(rng: np.random.Generator, n: int, out_dir: Path | None, *, prog
             if math.dist(s, g) > 10 and not grid.is_blocked_xy(*s) and not grid.is_blocked_xy(*g):
                 break
         seg = Segment(*s, *g)
+        line_first = (len(rows) + failures) % 2 == 1  # alternate the order: neither gets the warmer cache
+        if line_first:
+            t_line = _plan_ms(line_planner, s, seg, grid)
         t0 = time.perf_counter()
         try:
             path = planner.plan(s, seg, grid)
@@ -99,11 +114,15 @@ def thesis_study(rng: np.random.Generator, n: int, out_dir: Path | None, *, prog
             bar.update()
             continue
         ms = 1e3 * (time.perf_counter() - t0)
+        if not line_first:
+            t_line = _plan_ms(line_planner, s, seg, grid)
+        line_ms.append(t_line)
         length = float(np.sum(np.hypot(*np.diff(np.asarray(path), axis=0).T)))
         rows.append({"time_ms": ms, "path_m": length, "reference_m": seg.length_m, "obstacles": n_obs})
         bar.update()
     bar.close()
     times = np.array([r["time_ms"] for r in rows])
+    line = np.array(line_ms)
     plots = _thesis_plots(rows, out_dir) if out_dir is not None else []
     return {
         "scenarios": n,
@@ -113,8 +132,20 @@ def thesis_study(rng: np.random.Generator, n: int, out_dir: Path | None, *, prog
         "time_ms_p95": float(np.percentile(times, 95)),
         "time_ms_max": float(times.max()),
         "path_over_reference_median": float(np.median([r["path_m"] / r["reference_m"] for r in rows])),
+        "line_time_ms_median": float(np.median(line)),
+        "line_time_ms_p95": float(np.percentile(line, 95)),
+        "ratio_line_over_thesis": float(np.median(line) / np.median(times)),
+        "ratio_line_over_thesis_per_scenario_median": float(np.median(line / times)),
         "plots": plots,
     }
+
+
+def _plan_ms(planner: AStarPlanner, s: tuple[float, float], seg: Segment, grid: OccupancyGrid) -> float:
+    """One timed plan (ms); a failure (no path) is timed too: it searched as far as a success would."""
+    t0 = time.perf_counter()
+    with contextlib.suppress(ForestnavError):
+        planner.plan(s, seg, grid)
+    return 1e3 * (time.perf_counter() - t0)
 
 
 def _thesis_plots(rows: list[dict[str, float]], out_dir: Path) -> list[str]:
@@ -427,7 +458,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.json:
         h = result["head_to_head"]
         a = result["thesis_study"]
-        print(f"(a) {a['planned']} scenarios: median {a['time_ms_median']:.2f} ms")
+        print(f"(a) {a['planned']} scenarios: median {a['time_ms_median']:.2f} ms; line weights "
+              f"{a['line_time_ms_median']:.2f} ms, ratio line/thesis {a['ratio_line_over_thesis']:.2f}")
         print(f"(b) forestnav astar {h['forestnav_astar_ms_median']:.2f} ms, {h['forestnav_optimal']}")
         if "pyastar2d_ms_median" in h:
             print(f"    pyastar2d {h['pyastar2d_ms_median']:.2f} ms, ratio {h['ratio_forestnav_over_pyastar2d']:.2f}")

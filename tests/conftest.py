@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
 
 import pytest
+
+# pytest puts tests/ on sys.path, where tests/coverage (mirroring forestnav.coverage) would answer `import coverage`
+# as a namespace package when coverage.py is not installed, and numba's optional coverage.py support then fails on
+# it at import: an absent coverage.py must stay absent
+_spec = importlib.util.find_spec("coverage") if "coverage" not in sys.modules else None
+if _spec is not None and _spec.origin is None:
+    sys.modules["coverage"] = None  # type: ignore[assignment]
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

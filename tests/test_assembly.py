@@ -56,10 +56,12 @@ def test_astar_weights_from_the_profile_build_the_astar_planner() -> None:
     assert nav.planner.smoothing_tolerance_cells == 1.5
 
 
-def test_without_a_planners_section_astar_has_the_thesis_weights() -> None:
-    from forestnav.planning.astar import THESIS_WEIGHTS
+def test_without_a_planners_section_astar_has_the_line_weights_and_the_thesis_ones_by_name() -> None:
+    from forestnav.planning.astar import LINE_WEIGHTS, THESIS_WEIGHTS
 
-    assert navigator("planner: astar\n").planner.weights == THESIS_WEIGHTS  # type: ignore[attr-defined]
+    assert navigator("planner: astar\n").planner.weights == LINE_WEIGHTS  # type: ignore[attr-defined]
+    thesis = navigator("planner: astar\nplanners: {astar: {weight_set: thesis}}\n")
+    assert thesis.planner.weights == THESIS_WEIGHTS  # type: ignore[attr-defined]
 
 
 def test_dstar_lite_smoothing_from_the_profile_reaches_the_planner() -> None:
@@ -139,6 +141,6 @@ def test_a_scenario_with_planner_grid_and_ekf_parameters_runs_round_the_obstacle
     # measured 0.65 m: the 0.6 m margin (0.8 m by default) still keeps the machine's edge off the obstacles
     assert s["min_clearance_m"] > 0.3
     assert configured.profile is not None and configured.profile.planners["astar"].weights == (1.0, 0.0, 0.0)
-    default = simulate(complex_scenario(), seed=1).summary
+    default = simulate(complex_scenario("planners: {astar: {weight_set: thesis}}\n"), seed=1).summary
     # the shortest-path weights drive a shorter mission than the thesis weights (measured 140.8 s against 150.9 s)
     assert s["sim_time_s"] < default["sim_time_s"] - 5.0

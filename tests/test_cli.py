@@ -40,10 +40,11 @@ def test_parser_for_one_command_has_only_that_subcommand() -> None:
 
 
 def test_a_square_run_imports_neither_pyproj_nor_an_unused_controller_nor_the_serial_link() -> None:
+    # numba (and the scipy it checks for) is loaded: every run measures its coverage with numba's raster kernels
     code = (
         "import sys, io, contextlib; from forestnav.cli import main\n"
         f"with contextlib.redirect_stdout(io.StringIO()): main(['run', {str(SQUARE)!r}])\n"
-        "print(','.join(m for m in ('pyproj', 'numba', 'scipy', 'serial', 'forestnav.control.stanley',"
+        "print(','.join(m for m in ('pyproj', 'serial', 'forestnav.control.stanley',"
         " 'forestnav.estimation.simple', 'forestnav.sim.link') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout.strip()

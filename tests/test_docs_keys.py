@@ -61,7 +61,8 @@ def test_known_keys_appear_with_their_unit_and_default() -> None:
     assert _row(text, "people[].speed_mps")[1:4] == ["number", "m/s", "`1`"]
     assert _row(text, "start.x")[1:4] == ["number", "m", "required"]
     assert _row(text, "magnetometer.hard_iron")[1:4] == ["[3 numbers]", "µT", "required"]
-    assert _row(text, "planners.astar.weights")[1:4] == ["[3 numbers]", "", "`[0.5, 8, 0.5]`"]
+    assert _row(text, "planners.astar.weights")[1:4] == ["[3 numbers] or null", "", "`null`"]  # null: the set's
+    assert _row(text, "planners.astar.weight_set")[1:4] == ["string or null", "", "`null`"]  # null: line
     assert _row(text, "devices.gnss_format")[1:4] == ["one of sbp, nmea", "", "`sbp`"]
 
 

@@ -49,6 +49,7 @@ from forestnav.safety.supervisor import (
 )
 
 NO_PATH_RETRY_S = 1.0  # with no path, try again this often (ghosts decay, people move)
+TURN_ROOM_MARGIN_M = 0.3  # beyond the safety gate's spin circle: box jitter and pose error when the goal is reached
 
 
 @dataclass(frozen=True)
@@ -156,6 +157,7 @@ class Navigator:
         self._map_version_checked = -1
         self._retry_plan_s = -math.inf
         self._no_path: str | None = None
+        self._unreachable_since_s: float | None = None  # since when the current goal has had no path
         self.notes: list[str] = []  # one line per thing the run summary should report (moved goals, no path)
         self._note_keys: set[str] = set()
         self.replans = 0
@@ -203,6 +205,7 @@ class Navigator:
         self._planned_goal = -1
         self._retry_plan_s = -math.inf
         self._no_path = None
+        self._unreachable_since_s = None
         self._note_keys.clear()
 
     def _take(self, measurements: Sequence[Measurement]) -> None:
@@ -248,7 +251,9 @@ class Navigator:
         grid.decay(now_s)
 
     def _plan(self, now_s: float, state: State) -> None:
-        seg = self.mission.segment
+        if self._planned_goal != self.mission.goal_index:
+            self._unreachable_since_s = None  # a new goal: its own unreachable clock
+        seg = self._turn_room_segment(self.mission.segment, state)
         self._planned_goal = self.mission.goal_index
         try:
             path = self.planner.plan((state.pose.x_m, state.pose.y_m), seg, self.world_map)
@@ -258,7 +263,10 @@ class Navigator:
             goal = self.mission.goal_index + 1
             self._note(f"{goal}:no_path", f"goal {goal}: no path ({err})")
             self._retry_plan_s = now_s + NO_PATH_RETRY_S
+            if self._unreachable_since_s is None:
+                self._unreachable_since_s = now_s
             return
+        self._unreachable_since_s = None
         if self.planner.last_note:
             goal = self.mission.goal_index + 1
             kind = self.planner.last_note.split(";")[0].split(" m ")[-1]  # the note's wording without its numbers
@@ -282,13 +290,15 @@ class Navigator:
                 self.replans += 1
                 self._plan(now_s, state)
         if self._tracker is None:
+            self._skip_if_unreachable(now_s, x, y)
             return None
         leg = self._tracker.update(x, y)
         seg = self.mission.segment
         end = self._tracker.end
         moved = math.hypot(end[0] - seg.x1_m, end[1] - seg.y1_m) > self.mission_cfg.goal_tolerance_m
         if moved and self._tracker.on_last_leg and arrived(self._tracker.legs[-1], x, y, self.mission_cfg):
-            self.mission.goal_reached(now_s)  # the planner moved the goal out of an obstacle: its point counts
+            # the goal was moved out of an obstacle: its point counts, and the next line starts here
+            self.mission.goal_reached(now_s, (x, y))
         extras = {}
         ahead = self._obstacle_ahead_m()
         if ahead is not None:
@@ -300,6 +310,58 @@ class Navigator:
             final=self._tracker.on_last_leg,
             extras=extras,
         )
+
+    def _skip_if_unreachable(self, now_s: float, x_m: float, y_m: float) -> None:
+        """Give the current goal up once it has had no path for the mission's skip_unreachable_after_s."""
+        after = self.mission_cfg.skip_after_s
+        since = self._unreachable_since_s
+        if after is None or since is None or now_s - since < after:
+            return
+        goal = self.mission.goal_index + 1
+        self.notes.append(f"goal {goal}: skipped after {now_s - since:.0f} s with no path ({self._no_path})")
+        self.mission.skip_goal(now_s, (x_m, y_m))
+        self._forget_plan()
+
+    def _turn_room_segment(self, seg: Segment, state: State) -> Segment:
+        """The segment to plan along. When its goal lies in an obstacle's safety zone and another waypoint
+        follows, the machine must turn there, so the segment ends at the last point before the goal (on the
+        line) from which the safety gate lets it turn in place: clear of the grid's obstacle cells, and of
+        the LiDAR boxes in view by the gate's spin rule, by its spin radius plus TURN_ROOM_MARGIN_M. Without
+        it the machine stopped at the zone's edge facing the obstacle, where the gate forbids both driving on
+        and pivoting: it waited there until the time limit. None such point: the segment as it is (the
+        planner then moves the goal out of the obstacle itself)."""
+        grid = self.world_map
+        m = self.mission
+        if grid is None or m.goal_index >= m.goals_total - 1 or seg.length_m == 0.0:
+            return seg
+        if not grid.contains(seg.x1_m, seg.y1_m) or not grid.is_blocked_xy(seg.x1_m, seg.y1_m):
+            return seg
+        g = self.geometry
+        need = math.hypot(0.5 * g.length_m, 0.5 * g.width_m) + self.safety.spin_margin_m + TURN_ROOM_MARGIN_M
+        p = state.pose
+        c, s = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
+        boxes = [
+            (p.x_m + c * (b.x_m + g.lidar_fwd_m) - s * b.y_m, p.y_m + s * (b.x_m + g.lidar_fwd_m) + c * b.y_m,
+             0.5 * math.hypot(b.length_m, b.width_m))
+            for b in self._boxes
+        ]  # fmt: skip
+        dist = grid.obstacle_distance_m()
+        step = 0.5 * grid.resolution_m
+        for k in range(1, int(seg.length_m / step) + 1):
+            t = 1.0 - k * step / seg.length_m
+            x, y = seg.x0_m + t * (seg.x1_m - seg.x0_m), seg.y0_m + t * (seg.y1_m - seg.y0_m)
+            if not grid.contains(x, y):
+                break
+            if dist[grid.world_to_cell(x, y)] < need:
+                continue
+            if any(math.hypot(bx - x, by - y) - r < need for bx, by, r in boxes):
+                continue
+            goal = m.goal_index + 1
+            self._note(f"{goal}:turn_room", f"goal {goal}: ({seg.x1_m:.2f}, {seg.y1_m:.2f}) m inside an obstacle; "
+                       f"stopping {math.hypot(seg.x1_m - x, seg.y1_m - y):.2f} m back along the line at ({x:.2f}, "
+                       f"{y:.2f}) m, where the machine can turn to the next waypoint")  # fmt: skip
+            return Segment(seg.x0_m, seg.y0_m, x, y)
+        return seg
 
     def _obstacle_ahead_m(self) -> float | None:
         """Distance from the machine's front to the nearest LiDAR box ahead of it (None when there is none)."""

@@ -1,26 +1,36 @@
-"""A*: exact optimal cost with weights (1, 0, 0), the thesis heuristic, bad input, the metre-level planner."""
+"""A*: exact optimal cost with weights (1, 0, 0) and with the line cost, the thesis heuristic, weight sets, bad input,
+the metre-level planner."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 from planning_oracle import random_grid
 
-from forestnav.core.errors import GoalInObstacleError, NoPathError
+from forestnav.config.profile import parse_profile
+from forestnav.core.errors import ForestnavError, GoalInObstacleError, NoPathError, ScenarioError
 from forestnav.core.types import ObstacleBox, Pose2D, Segment
 from forestnav.mapping.grid import OccupancyGrid
 from forestnav.planning.astar import (
+    DEFAULT_WEIGHT_SET,
     EXACT_WEIGHTS,
+    LINE_WEIGHTS,
     THESIS_WEIGHTS,
+    WEIGHT_SETS,
     AStarPlanner,
+    HeuristicWeights,
     InvalidCellError,
     astar,
     is_valid_path,
+    line_step_cost,
     path_cost,
+    path_line_cost,
+    weight_set,
 )
-from forestnav.planning.base import PLANNERS
+from forestnav.planning.base import ASTAR_WEIGHT_SETS, PLANNERS
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -145,3 +155,116 @@ def test_goal_beyond_the_window_is_reached_through_the_window_edge() -> None:
     path = AStarPlanner().plan((0.0, 0.0), Segment(0.0, 0.0, 150.0, 0.0), grid)
     assert path[-1] == (150.0, 0.0)
     assert grid.contains(*path[-2]) and path[-2][0] > 45.0
+
+
+# --------------------------------------------------------------------------- the line cost (weight set "line")
+def _leaves_and_rejoins_m(path: list[tuple[float, float]], y_line: float, tol_m: float) -> tuple[float, float]:
+    """x where a polyline first gets farther than tol_m from the line y = y_line, and where it is back within it
+    for good (exact, by interpolation along its chords)."""
+    leave = rejoin = math.nan
+    for (x0, y0), (x1, y1) in itertools.pairwise(path):
+        d0, d1 = abs(y0 - y_line), abs(y1 - y_line)
+        if math.isnan(leave) and d0 <= tol_m < d1:
+            leave = x0 + (x1 - x0) * (tol_m - d0) / (d1 - d0)
+        if d0 > tol_m >= d1:
+            rejoin = x0 + (x1 - x0) * (d0 - tol_m) / (d0 - d1)
+    return leave, rejoin
+
+
+def test_line_cost_hugs_the_inflated_obstacle_and_is_back_on_the_line_1_4_m_after_its_safety_zone() -> None:
+    y_line = 0.125  # a row of cell centres, so "on the line" is exact
+    grid = _grid_with_box(10.0, y_line)  # occupied x 9.625..10.375, y -0.375..0.625
+    blocked = grid.blocked_mask()
+    xy = grid.cells_to_world(np.argwhere(blocked))
+    on_line = xy[np.abs(xy[:, 1] - y_line) < 1e-9, 0]
+    assert (on_line.min(), on_line.max(), xy[:, 1].max()) == (8.125, 11.875, 2.125)  # the 1.5 m safety zone
+    planner = AStarPlanner(LINE_WEIGHTS)
+    path = planner.plan((0.0, y_line), Segment(0.0, y_line, 20.0, y_line), grid)
+    # the first free row past the zone (2.125 m) is 2.375 m: 2.25 m off the line, no farther
+    assert max(abs(y - y_line) for _, y in path) == pytest.approx(2.25, abs=1e-9)
+    assert grid.path_clearance_m(path) >= grid.config.inflation_radius_m
+    leave, rejoin = _leaves_and_rejoins_m(path, y_line, 0.1)
+    # 45-degree chords from (6.625, 0.125) up and from (11.375, 2.125) down to (13.375, 0.125): within 0.1 m of
+    # the line again at x = 13.275, 1.4 m past the zone's end on the line (11.875) and 2.9 m past the box's
+    assert leave == pytest.approx(6.725, abs=1e-9) and rejoin == pytest.approx(13.275, abs=1e-9)
+    thesis = AStarPlanner(THESIS_WEIGHTS).plan((0.0, y_line), Segment(0.0, y_line, 20.0, y_line), grid)
+    t_leave, t_rejoin = _leaves_and_rejoins_m(thesis, y_line, 0.1)
+    assert t_leave < 1.0 and t_rejoin >= rejoin  # the thesis's drifts off from the start: 12.3 m off, not 6.55 m
+
+
+def test_line_cost_path_on_a_disc_leaves_and_rejoins_at_45_degrees_one_cell_round_the_disc() -> None:
+    blocked = np.zeros((40, 120), dtype=bool)
+    rr, cc = np.mgrid[0:40, 0:120]
+    blocked[(rr - 20) ** 2 + (cc - 50) ** 2 <= 64] = True  # a safety zone of radius 8 cells on the line (row 20)
+    line = ((20.0, 5.0), (20.0, 115.0))
+    res = astar(blocked, (20, 5), (20, 115), LINE_WEIGHTS, line=line)
+    assert res.found and is_valid_path(blocked, res.cells)
+    dev = np.abs(res.cells[:, 0] - 20)
+    off = res.cells[dev > 0, 1]
+    # off the line from column 38 to 62: the 45-degree tangents of the disc meet the line 8 * sqrt(2) = 11.3
+    # columns either side of its centre (50); 9 rows off at most, the first free row over the disc
+    assert (int(off.min()), int(off.max()), int(dev.max())) == (38, 62, 9)
+    steps = np.abs(np.diff(res.cells, axis=0))
+    assert not np.any((steps[:, 0] == 1) & (steps[:, 1] == 0))  # no sideways step: 45 degrees is the steepest
+    assert res.cost == pytest.approx(path_line_cost(res.cells, line, LINE_WEIGHTS), abs=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_line_cost_astar_equals_dijkstra_with_the_same_step_cost(seed: int, oracle) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(100 + seed)
+    found = 0
+    for k in range(40):
+        rows, cols = (int(v) for v in rng.integers(2, 30, 2))
+        blocked, start, goal = random_grid(rng, rows, cols, float(rng.uniform(0.0, 0.35)))
+        wc = float(rng.choice([0.1, 1.0, 5.0]))
+        band = float(rng.choice([0.0, 0.5, 2.0]))
+        w = HeuristicWeights(1.0, 0.0, 0.0, line_cost=wc, line_band_cells=band)
+        if k % 2:  # a line through neither start nor goal
+            a, b = rng.uniform(0, rows, 2), rng.uniform(0, cols, 2)
+            line = ((float(a[0]), float(b[0])), (float(a[1]), float(b[1])))
+        else:
+            line = ((float(start[0]), float(start[1])), (float(goal[0]), float(goal[1])))
+        if line[0] == line[1]:
+            continue
+        ref = oracle(blocked, start, line, wc, band)[goal]
+        res = astar(blocked, start, goal, w, line=line)
+        if math.isinf(ref):
+            assert not res.found
+            continue
+        found += 1
+        assert res.found and is_valid_path(blocked, res.cells)
+        assert res.cost == pytest.approx(ref, rel=1e-9, abs=1e-9)
+        assert path_line_cost(res.cells, line, w) == pytest.approx(ref, rel=1e-9, abs=1e-9)
+    assert found >= 15
+
+
+def test_line_step_cost_charges_the_midpoint_distance_past_the_band() -> None:
+    w = HeuristicWeights(1.0, 0.0, 0.0, line_cost=0.5, line_band_cells=0.5)
+    line = ((0.0, 0.0), (0.0, 10.0))  # the row-0 line
+    assert line_step_cost(0, 0, 0, 1, line, w) == 1.0  # on it
+    assert line_step_cost(2, 0, 2, 1, line, w) == pytest.approx(1.0 + 0.5 * 1.5)
+    assert line_step_cost(2, 0, 3, 1, line, w) == pytest.approx(math.sqrt(2) * (1.0 + 0.5 * 2.0))  # midpoint 2.5
+    assert line_step_cost(2, 0, 3, 1, ((0.0, 0.0), (0.0, 0.0)), w) == pytest.approx(math.sqrt(2))  # no line
+
+
+def test_weight_sets_by_name_and_the_profile_keys_that_select_them() -> None:
+    assert weight_set("thesis") == THESIS_WEIGHTS == HeuristicWeights(0.5, 8.0, 0.5)
+    assert weight_set("line") == LINE_WEIGHTS and DEFAULT_WEIGHT_SET == "line"
+    assert LINE_WEIGHTS.optimal and not THESIS_WEIGHTS.optimal
+    assert set(WEIGHT_SETS) == set(ASTAR_WEIGHT_SETS)
+    with pytest.raises(ForestnavError, match="unknown weight set 'fast'; known: thesis, line, exact"):
+        weight_set("fast")
+
+    def selected(section: str) -> HeuristicWeights:
+        profile = parse_profile(f"name: m\nplanner: astar\nplanners: {{astar: {section}}}\n")
+        planner = PLANNERS.create("astar", profile.planners.get("astar"))
+        assert isinstance(planner, AStarPlanner)
+        return planner.weights
+
+    assert selected("{}") == LINE_WEIGHTS
+    assert selected("{weight_set: thesis}") == THESIS_WEIGHTS
+    assert selected("{weights: [0.5, 8, 0.5]}") == THESIS_WEIGHTS  # a profile from before the sets keeps its meaning
+    assert selected("{weights: [1, 2, 0]}") == HeuristicWeights(1.0, 2.0, 0.0)
+    assert selected("{weight_set: line, line_cost: 0.3}") == HeuristicWeights(1.0, 0.0, 0.0, 0.3, 0.5)
+    with pytest.raises(ScenarioError, match=r"planners\.astar: weight_set must be one of line, thesis, exact"):
+        parse_profile("name: m\nplanners: {astar: {weight_set: fast}}\n")

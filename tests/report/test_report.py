@@ -19,7 +19,7 @@ def test_report_writes_the_page_and_every_figure(recorded: tuple[Path, dict[str,
     path, summary = recorded
     assert summary["goals_reached"] == 2
     rep = write_report(path, tmp_path / "rep")
-    names = {"trajectory", "goal_1", "goal_2", "cte", "speeds", "heading", "occupancy", "safety"}
+    names = {"trajectory", "coverage", "goal_1", "goal_2", "cte", "speeds", "heading", "occupancy", "safety"}
     assert set(rep.figures) == names
     for png in rep.figures.values():
         data = png.read_bytes()
@@ -39,6 +39,22 @@ def test_report_writes_the_page_and_every_figure(recorded: tuple[Path, dict[str,
     assert occ["source"] == "rebuilt" and occ["occupied_cells"] >= 8
 
 
+def test_report_draws_the_coverage_map_of_the_runs_own_figures(
+    recorded: tuple[Path, dict[str, object]], tmp_path: Path
+) -> None:
+    path, summary = recorded
+    rep = write_report(path, tmp_path / "cov")
+    cov = rep.facts["coverage"]
+    # the map sweeps the recorded true path kept every 5 cm, the run swept every tick: the same figures, nearly
+    assert cov["path"] == "true" and cov["poses"] > 100
+    assert cov["coverage_pct"] == pytest.approx(summary["coverage_pct"], abs=0.5)
+    assert cov["worked_m2"] == pytest.approx(summary["worked_m2"], rel=0.01)
+    assert cov["uncovered_m2"] == pytest.approx(summary["uncovered_m2"], abs=0.3)
+    page = rep.index.read_text()
+    assert f"<tr><th>coverage of the coverable target</th><td>{summary['coverage_pct']:.1f} %</td></tr>" in page
+    assert 'src="coverage.png"' in page
+
+
 def test_rebuilt_grid_puts_the_obstacle_where_it_is(recorded: tuple[Path, dict[str, object]]) -> None:
     from forestnav.report.digest import digest_record
 
@@ -55,7 +71,7 @@ def test_report_cli_writes_index_html(recorded: tuple[Path, dict[str, object]], 
                                       capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
     assert main(["report", str(recorded[0]), "--out", str(tmp_path / "cli")]) == 0
     assert (tmp_path / "cli" / "index.html").exists()
-    assert "8 figures" in capsys.readouterr().out
+    assert "9 figures" in capsys.readouterr().out
 
 
 def _one_error_line(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:

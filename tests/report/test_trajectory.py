@@ -48,3 +48,17 @@ def test_trajectory_png_marks_the_moved_goal_and_its_reason(goal_in_obstacle: ob
     assert arrows and arrows[0].xyann == (15.0, 12.0)  # from the waypoint to where it went
     plot_trajectory(result, tmp_path / "trajectory.png")  # type: ignore[arg-type]
     assert (tmp_path / "trajectory.png").stat().st_size > 20_000
+
+
+def test_trajectory_png_draws_the_coverage_map_under_the_paths(goal_in_obstacle: object) -> None:
+    result = goal_in_obstacle
+    fig = trajectory_figure(result)  # type: ignore[arg-type]
+    ax = fig.axes[0]
+    (image,) = ax.get_images()
+    cov = result.coverage  # type: ignore[attr-defined]
+    assert image.get_extent() == list(cov.map.extent) and image.get_zorder() < min(ln.get_zorder() for ln in ax.lines)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"missed: {cov.uncovered_m2:.1f} m2" in labels
+    assert any(lb.startswith("worked: ") for lb in labels)
+    assert any(lb.startswith("overlap (2+ passes)") for lb in labels)
+    assert f"coverage {cov.coverage_pct:.1f} %" in ax.get_title()

@@ -18,6 +18,7 @@ CONTRACT_KEYS = {
     "min_clearance_m", "cte_mean_m", "cte_max_m", "cte_var_m2", "cte_p95_m", "distance_m", "sim_time_s",
     "wall_time_s", "min_person_distance_m", "unsafe_events", "stops",
 }  # fmt: skip
+COVERAGE_KEYS = ["coverage_pct", "uncovered_m2", "overlap_pct", "worked_m2"]  # right after the contract's keys
 
 
 def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, object]:
@@ -29,12 +30,39 @@ def run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict[str, object
 
 def test_square_meets_the_foundation_bounds(capsys: pytest.CaptureFixture[str]) -> None:
     s = run_json(capsys, str(SC / "square.yaml"), "--seed", "1")
-    assert set(s) >= CONTRACT_KEYS
+    assert set(s) >= CONTRACT_KEYS | set(COVERAGE_KEYS)
     assert s["completed"] is True
     assert (s["goals_reached"], s["goals_total"], s["collisions"]) == (4, 4, 0)
     assert s["cte_mean_m"] <= 0.05  # type: ignore[operator]
     assert s["cte_max_m"] <= 0.30  # type: ignore[operator]
     assert 30.0 < s["distance_m"] < 34.0  # type: ignore[operator]
+
+
+def test_every_run_measures_coverage_right_after_the_contract_keys() -> None:
+    r = simulate(load_scenario(SC / "square.yaml"), seed=1)
+    keys = list(r.summary)
+    at = keys.index("stops") + 1
+    assert keys[at : at + 4] == COVERAGE_KEYS
+    s = r.summary
+    # the 8 m square's four 1.2 m swaths (36.96 m2 with the corners counted once): the front tool, 1.3 m ahead,
+    # misses the first 0.7 m of the first line and the inner corner after each pivot; the rest is worked
+    assert r.coverage is not None and r.coverage.coverable_m2 == pytest.approx(36.96, abs=0.05)
+    assert 85.0 < s["coverage_pct"] < 95.0
+    assert s["uncovered_m2"] == pytest.approx(r.coverage.coverable_m2 * (1 - s["coverage_pct"] / 100), abs=1e-9)
+    assert 30.0 < s["worked_m2"] < 36.96
+    assert 0.0 <= s["overlap_pct"] < 3.0
+
+
+def test_a_failed_run_still_reports_its_coverage() -> None:
+    def fail(tick: object, pose: object) -> None:
+        if getattr(tick, "t_s", 0.0) >= 10.0:
+            raise RuntimeError("sink failed")
+
+    with pytest.raises(RuntimeError) as err:
+        simulate(load_scenario(SC / "square.yaml"), seed=1, on_tick=fail)
+    s = err.value.partial_result.summary  # type: ignore[attr-defined]
+    assert s["error"] == "RuntimeError: sink failed"
+    assert 0.0 < s["coverage_pct"] < 40.0 and s["worked_m2"] > 5.0  # about 8 m of the first line in 10 s
 
 
 def test_same_scenario_and_seed_give_the_same_run(capsys: pytest.CaptureFixture[str]) -> None:

@@ -69,6 +69,10 @@ def format_summary(s: dict[str, Any]) -> str:
         f" (wall {s['wall_time_s']:.2f} s)",
         f"  cross-track: mean {cm(s['cte_mean_m'])}, max {cm(s['cte_max_m'])}, p95 {cm(s['cte_p95_m'])}",
     ]
+    if s.get("coverage_pct") is not None:
+        overlap = "n/a" if s.get("overlap_pct") is None else f"{s['overlap_pct']:.1f} %"
+        lines.append(f"  coverage {s['coverage_pct']:.1f} % of the coverable target ({s['uncovered_m2']:.1f} m2"
+                     f" missed), {s['worked_m2']:.1f} m2 worked, overlap {overlap}")  # fmt: skip
     if s.get("min_clearance_m") is not None:
         lines.append(f"  min clearance to obstacles {s['min_clearance_m']:.2f} m")
     if s.get("min_person_distance_m") is not None:

@@ -56,7 +56,9 @@ def check_extent(x_m: float, y_m: float, path: str, src: str) -> tuple[float, fl
 def to_local_point(value: Any, path: str, src: str) -> tuple[float, float]:
     """A point [x, y] in local metres, within LOCAL_EXTENT_M of the datum."""
     return check_extent(*to_point(value, path, src), path, src)
-MISSION_KEYS = ["name", "description", "datum", "declination_deg", "declination_rad", "waypoints", "geofence"]
+MISSION_KEYS = [
+    "name", "description", "datum", "declination_deg", "declination_rad", "waypoints", "geofence", "area",
+]  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -103,10 +105,15 @@ def parse_mission(text: str, source: str = "<mission>") -> MissionPlan:
     return mission_from_mapping(parse_mapping(text, source, "mission", "waypoints"), source)
 
 
-def mission_from_mapping(data: Mapping[str, Any], src: str, *, name: str | None = None) -> MissionPlan:
-    """A mission from its keys (MISSION_KEYS; a scenario passes its own subset of them)."""
+def mission_from_mapping(
+    data: Mapping[str, Any], src: str, *, name: str | None = None, waypoints_required: bool = True
+) -> MissionPlan:
+    """A mission from its keys (MISSION_KEYS; a scenario passes its own subset of them).
+
+    `waypoints_required=False` (a scenario's area mission, whose passes are planned after loading) gives a
+    mission with no waypoints when none are given."""
     check_keys(data, MISSION_KEYS, "", src)
-    if "waypoints" not in data:
+    if "waypoints" not in data and waypoints_required:
         raise ScenarioError(src, "waypoints", "required key is missing")
     kw: dict[str, Any] = {"source": src}
     kw["name"] = to_str(data["name"], "name", src) if "name" in data else (name or Path(src).stem)
@@ -128,7 +135,11 @@ def mission_from_mapping(data: Mapping[str, Any], src: str, *, name: str | None 
         if not -0.5 * math.pi <= rad <= 0.5 * math.pi:
             raise ScenarioError(src, "declination_rad", f"expected a declination within [-pi/2, pi/2], got {rad}")
         kw["declination_rad"] = rad
-    kw["waypoints"] = waypoints(data["waypoints"], LocalFrame(*datum), "datum" in data, src)
+    kw["waypoints"] = (
+        waypoints(data["waypoints"], LocalFrame(*datum), "datum" in data, src) if "waypoints" in data else ()
+    )
+    if "area" in data:
+        kw["area"] = work_area(data["area"], src)
     if "geofence" in data:
         kw["geofence"] = fence = geofence(data["geofence"], src)
         for i, (x, y) in enumerate(kw["waypoints"]):
@@ -151,7 +162,18 @@ def mission_to_dict(m: MissionPlan) -> dict[str, Any]:
     out["waypoints"] = [[x, y] for x, y in m.waypoints]
     if m.geofence is not None:
         out["geofence"] = [[x, y] for x, y in m.geofence]
+    if m.area is not None:
+        out["area"] = {"boundary": [[x, y] for x, y in m.area.boundary],
+                       "holes": [[[x, y] for x, y in h] for h in m.area.holes]}  # fmt: skip
     return out
+
+
+def work_area(value: Any, src: str, path: str = "area") -> WorkArea:
+    """`area: {boundary: [[x, y], ...], holes: [[[x, y], ...], ...]}` in local metres, validated: a simple
+    boundary, each hole a simple polygon inside it and apart from the others."""
+    from forestnav.coverage.area import area_from_mapping  # shapely, imported only for an area mission
+
+    return area_from_mapping(expect_mapping(value, path, src), src, path=path, keys=("boundary", "holes")).area
 
 
 def latlon(value: Any, path: str, src: str) -> tuple[float, float]:

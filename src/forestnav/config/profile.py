@@ -56,6 +56,9 @@ CONTROL_RATE_RANGE_HZ = (1.0, 200.0)  # below: a tick is longer than the drive t
 # the serial link (115200 baud, ~20-byte frames with acks) saturates
 
 
+MAX_TOOL_OFFSET_M = 5.0  # a tool mounted farther from the reference point than this is a typo, not a hitch
+
+
 @dataclass(frozen=True)
 class MachineGeometry:
     """The machine's shape (LV 600 Pro class defaults)."""
@@ -64,11 +67,18 @@ class MachineGeometry:
     width_m: float = 1.4  # footprint width (y)
     tool_width_m: float = 1.2  # mulcher head width
     track_gauge_m: float = 1.1  # distance between the two tracks' centre lines
+    # 1.3 m: a front mulcher of the LV 600 Pro class has its rotor about 0.3 m ahead of the 2 m body's front edge
+    tool_offset_m: float = 1.3  # tool's centre line ahead (+) or behind (-) of the reference point (footprint centre)
 
     def __post_init__(self) -> None:
         for name in ("length_m", "width_m", "tool_width_m", "track_gauge_m"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if not (math.isfinite(self.tool_offset_m) and abs(self.tool_offset_m) <= MAX_TOOL_OFFSET_M):
+            raise ValueError(
+                f"tool_offset_m must be within +-{MAX_TOOL_OFFSET_M:g} m of the reference point (+ ahead, - behind),"
+                f" got {self.tool_offset_m}"
+            )
 
 
 GNSS_FORMATS = ("sbp", "nmea")

@@ -495,6 +495,19 @@ def mission_document() -> Document:
             attr="mission.geofence",
             value=None,
         ),
+        _k(
+            "area",
+            "{boundary, holes}",
+            "m",
+            "null",
+            "the work area (what `plan-area` writes with the passes; coverage is measured against it); null: a "
+            "waypoint mission",
+            attr="mission.area",
+            value=None,
+        ),
+        _k("area.boundary", "list of [x, y]", "m", NO_DEFAULT, "the outer ring: a simple polygon of 3 points or more"),
+        _k("area.holes", "list of lists of [x, y]", "m", "[]",
+           "rings not to be worked, each a simple polygon inside the boundary, apart from the others"),
     )
     example = textwrap.dedent("""\
         name: north_stand
@@ -505,6 +518,9 @@ def mission_document() -> Document:
           - [8, 0]
           - {lat: 40.20357, lon: -8.41030}
         geofence: [[-5, -5], [40, -5], [40, 40], [-5, 40]]
+        area:
+          boundary: [[-4, -4], [39, -4], [39, 39], [-4, 39]]
+          holes: [[[10, 10], [14, 10], [14, 14]]]
         """)
     intro = (
         f"Where the work is (`forestnav.config.mission`, read by hand: `MISSION_KEYS` = "
@@ -548,8 +564,28 @@ def scenario_document() -> Document:
             "",
             "",
             "",
-            "the mission's keys inline, as in `mission.yaml`; `waypoints` is required unless `mission: FILE`",
+            "the mission's keys inline, as in `mission.yaml`; `waypoints` is required unless `mission: FILE` or "
+            "`area` (an area mission: the passes are planned at load time, docs/coverage.md)",
         ),
+        _k("area.file", "path", "", "none",
+           "an area mission's area from a GeoJSON, KML or YAML file (relative to the scenario; lat/lon with `datum`),"
+           " in place of `area.boundary`"),
+        _k("area.part", "integer", "", "none", "with `area.file`: the polygon to plan when the file holds several"),
+        _k("area.trees", "list of [x, y, radius]", "m", "[]",
+           "small obstacles of the area, left to avoidance while driving (not simulated: give them as obstacles)"),
+        _k("area.keep_out", "list of lists of [x, y]", "m", "[]", "polygons not to be worked, cut out like holes"),
+        _k("coverage", "mapping", "", "the defaults below", "how an area mission's passes are planned"),
+        _k("coverage.tool_width_m", "number", "m", "`geometry.tool_width_m`", "the tool's working width, > 0"),
+        _k("coverage.headland_m", "number or auto", "m", "auto",
+           "headland width; auto: as many rings as the machine's turns need"),
+        _k("coverage.angle_deg", "number or auto", "deg", "auto",
+           "swath direction, CCW from east; auto: the fewest turns (or, with `objective: length`, the shortest path)"),
+        _k("coverage.order", "one of boustrophedon, snake", "", "boustrophedon", "the order of the swaths in a cell"),
+        _k("coverage.objective", "one of turns, length", "", "turns", "what `angle_deg: auto` minimises"),
+        _k("coverage.turn_radius_m", "number", "m", "0", "0: pivot turns; > 0: U or loop turns of this radius"),
+        _k("coverage.split_size_m", "number", "m", "`coverage.tool_width_m`",
+           "an obstacle wider than this across (its bounding circle) is planned round; a smaller one is left to "
+           "avoidance while driving"),
     )
     seed_d, dur_d = _dc_default(wc, "seed"), _dc_default(wc, "duration_limit_s")
     gnss_d = _dc_default(wc, "gnss_mode")
@@ -588,7 +624,8 @@ def scenario_document() -> Document:
             "number",
             "s",
             fmt_value(dur_d),
-            f"simulated time after which the run ends, > 0 and at most {S.MAX_DURATION_S:g}",
+            f"simulated time after which the run ends, > 0 and at most {S.MAX_DURATION_S:g}; an area mission that"
+            f" gives none may run {S.AREA_DURATION_FACTOR:g} times its estimated time",
             attr="world.duration_limit_s",
             value=dur_d,
         ),

@@ -1,4 +1,4 @@
-"""8-connected A* on an occupancy grid with the thesis's weighted heuristic (thesis §5.2.2.1).
+"""8-connected A* on an occupancy grid: the thesis's weighted heuristic (thesis §5.2.2.1) or a line cost.
 
 Source: Hart, Nilsson & Raphael (1968), "A Formal Basis for the Heuristic Determination of
 Minimum Cost Paths"; heuristic h = We*d_goal + Wo*(1/d_obstacle) + Wl*d_line from thesis §5.2.2.1.
@@ -6,6 +6,15 @@ Minimum Cost Paths"; heuristic h = We*d_goal + Wo*(1/d_obstacle) + Wl*d_line fro
 Cost model (shared with D* Lite): a step to one of the 4 side neighbours costs 1 cell, a
 diagonal step costs sqrt(2); blocked cells cannot be entered, and a diagonal step is refused
 when either of the two cells it passes between is blocked (no corner cutting).
+
+Line cost (the default set `LINE_WEIGHTS`; off in the thesis's set): g itself penalises distance
+from the reference line, a step costing length * (1 + Wc * max(0, d - band)) with d the distance of
+its midpoint to the line (`line_step_cost`). The thesis steers with Wl in h only, which leaves g
+indifferent to where the path runs, so a detour drifts back to the line over 10-20 m; with the
+penalty in g, and the octile distance as h (a lower bound of every step's cost, so A* stays exact
+for this cost), the least-cost path leaves the line as late and rejoins it as early as the inflated
+obstacle allows: at 45 degrees, along the inflation's edge in between (`LINE_WEIGHTS` says why 45).
+The thesis itself notes its weights "can be tuned better to achieve a faster return to the reference path".
 
 Heuristic, all terms in cells:
 - d_goal: the octile distance to the goal (the exact free-grid distance of this cost model,
@@ -15,8 +24,8 @@ Heuristic, all terms in cells:
   shifted by 1/R so the term fades to zero at the range edge instead of jumping;
 - d_line: distance to the infinite line through two points (by default start and goal; the
   navigator passes the waypoint segment so the path hugs the reference line).
-With weights (1, 0, 0) the heuristic is consistent and the returned cost is optimal; with
-the thesis weights (0.5, 8, 0.5) it is a steering heuristic, not a bound.
+With weights (1, 0, 0) the heuristic is consistent and the returned cost is optimal (with or without
+the line cost); with the thesis weights (0.5, 8, 0.5) it is a steering heuristic, not a bound.
 
 Two kernels, both numba (`cache=True`; call `warm_up()` once at start-up so the first control
 tick never pays for compilation):
@@ -25,7 +34,8 @@ tick never pays for compilation):
   larger g) and lazy deletion, the legal moves of a cell from one 256-entry table on its
   neighbours' free bits, reopening of a node closed less than a bucket width above its best g,
   and the path read back from g (no parent array). See `_exact_kernel`.
-- any other weights: a 4-ary heap on float f (the thesis heuristic is not an integer sum).
+- any other weights, the line cost among them: a 4-ary heap on float f (neither the thesis heuristic
+  nor the line cost is an integer sum).
 With a consistent heuristic on a 25 %-random grid nearly every reached cell has f < C* and is
 expanded whatever the tie-breaking (~54k of ~55k reached on 400 x 400 corner to corner), so the
 speed comes from the cost per expansion, not from fewer expansions.
@@ -35,7 +45,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numba
@@ -47,6 +57,7 @@ from forestnav.core.types import Segment
 
 if TYPE_CHECKING:
     from forestnav.mapping.grid import OccupancyGrid
+    from forestnav.planning.base import AStarConfig
 
 SQRT2 = math.sqrt(2.0)
 DEFAULT_OBSTACLE_RANGE_CELLS = 12.0  # 3 m at 0.25 m cells
@@ -58,21 +69,91 @@ class InvalidCellError(ForestnavError):
 
 @dataclass(frozen=True, slots=True)
 class HeuristicWeights:
-    """Weights of h = We*d_goal + Wo*(1/d_obstacle) + Wl*d_line; defaults are the thesis's (§5.2.2.1)."""
+    """The search's weights: h = We*d_goal + Wo*(1/d_obstacle) + Wl*d_line (thesis §5.2.2.1; the defaults
+    are the thesis's) and the line cost of g (`line_step_cost`; off by default, as in the thesis).
+
+    Named sets: `WEIGHT_SETS` ("thesis", "line"; `weight_set(name)`)."""
 
     goal: float = 0.5  # We
     obstacle: float = 8.0  # Wo
     line: float = 0.5  # Wl
+    line_cost: float = 0.0  # Wc: a step costs length * (1 + Wc * max(0, d - band)), d its distance to the line
+    line_band_cells: float = 0.0  # band: deviations up to this cost nothing (the line's own cells)
 
     def __post_init__(self) -> None:
-        for name in ("goal", "obstacle", "line"):
+        for name in ("goal", "obstacle", "line", "line_cost", "line_band_cells"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ForestnavError(f"heuristic weight {name} must be finite and >= 0, got {v}")
 
+    @property
+    def optimal(self) -> bool:
+        """A* returns the least-cost path: the heuristic is the octile distance at most (We <= 1, Wo = Wl = 0),
+        a lower bound of every step's cost with or without the line cost."""
+        return self.goal <= 1.0 and self.obstacle == 0.0 and self.line == 0.0
+
 
 THESIS_WEIGHTS = HeuristicWeights()
 EXACT_WEIGHTS = HeuristicWeights(1.0, 0.0, 0.0)
+# The line cost: exact A* (octile heuristic) on steps charged for their distance from the reference line.
+# Any Wc > 0 makes the least-cost path leave the line as late, and rejoin it as early, as the inflated
+# obstacle allows. Coming back one cell by a diagonal costs sqrt(2) * (1 + P), by a sideways step and a step
+# on the line 1 + P + 1 (P = Wc * (d - band)), so while P < sqrt(2) (d < 14 cells, 3.5 m, at Wc = 0.1) the
+# path leaves and rejoins at 45 degrees and runs along the inflation's edge between.
+# 45 degrees is the steepest approach the safety gate lets the machine drive at a tree: a sideways step
+# would bring its forward stop corridor onto the tree before it can turn, and the gate forbids pivoting
+# that close (tried with Wc = 4: stopped for good 1.5 m short of the first obstacle). The band of half a
+# cell lets the path sit on the cells nearest a line that does not run through cell centres.
+LINE_WEIGHTS = HeuristicWeights(1.0, 0.0, 0.0, line_cost=0.1, line_band_cells=0.5)
+WEIGHT_SETS: dict[str, HeuristicWeights] = {"thesis": THESIS_WEIGHTS, "line": LINE_WEIGHTS, "exact": EXACT_WEIGHTS}
+DEFAULT_WEIGHT_SET = "line"
+
+
+def weight_set(name: str) -> HeuristicWeights:
+    """A named weight set (`WEIGHT_SETS`); an unknown name is a ForestnavError naming the known ones."""
+    try:
+        return WEIGHT_SETS[name]
+    except KeyError:
+        raise ForestnavError(f"unknown weight set {name!r}; known: {', '.join(WEIGHT_SETS)}") from None
+
+
+def astar_weights(cfg: AStarConfig) -> HeuristicWeights:
+    """The weights an `astar` profile section selects: its set, with its `weights` and `line_cost` in place."""
+    w = weight_set(cfg.set_name)
+    if cfg.weights is not None:
+        w = replace(w, goal=cfg.weights[0], obstacle=cfg.weights[1], line=cfg.weights[2])
+    if cfg.line_cost is not None:
+        w = replace(w, line_cost=cfg.line_cost)
+    return w
+
+
+def line_step_cost(
+    r0: int, c0: int, r1: int, c1: int,
+    line: tuple[tuple[float, float], tuple[float, float]], weights: HeuristicWeights,
+) -> float:  # fmt: skip
+    """Cost (cells) of one 8-connected step (r0, c0) -> (r1, c1) under `weights`' line cost.
+
+    length * (1 + Wc * max(0, d - band)), length 1 or sqrt(2), d the distance in cells from the step's
+    midpoint to the infinite line through the two (row, col) points of `line` (a zero-length line: no
+    penalty). The kernel charges the same; this is its reference for tests and for costing a path.
+    """
+    length = SQRT2 if (r0 != r1 and c0 != c1) else 1.0
+    (lr0, lc0), (lr1, lc1) = line
+    ldr, ldc = lr1 - lr0, lc1 - lc0
+    llen = math.hypot(ldr, ldc)
+    if weights.line_cost == 0.0 or llen == 0.0:
+        return length
+    d = abs((0.5 * (r0 + r1) - lr0) * ldc - (0.5 * (c0 + c1) - lc0) * ldr) / llen
+    return length * (1.0 + weights.line_cost * max(0.0, d - weights.line_band_cells))
+
+
+def path_line_cost(
+    cells: npt.ArrayLike, line: tuple[tuple[float, float], tuple[float, float]], weights: HeuristicWeights
+) -> float:
+    """Sum of `line_step_cost` along a cell path (K, 2)."""
+    rc = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    return float(sum(line_step_cost(int(a[0]), int(a[1]), int(b[0]), int(b[1]), line, weights)
+                     for a, b in itertools.pairwise(rc)))  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -176,10 +257,11 @@ def _astar_kernel(
     blocked: npt.NDArray[np.uint8], rows: int, cols: int, start: int, goal: int,
     we: float, wo: float, wl: float, inv_obs: npt.NDArray[np.float32],
     lr0: float, lc0: float, lr1: float, lc1: float,
+    wc: float, band: float,
     pad: npt.NDArray[np.uint8], g: npt.NDArray[np.float64], parent: npt.NDArray[np.int32],
     stack: npt.NDArray[np.int32], heap: npt.NDArray[np.float64],
 ) -> tuple[npt.NDArray[np.int64], float, int]:  # fmt: skip
-    """A* with the weighted heuristic; cost -1 means the heap (caller's) was too small."""
+    """A* with the weighted heuristic and the line cost (`line_step_cost`); cost -1: the caller's heap is too small."""
     w = cols + 2
     # the work arrays come from the caller and are reused across searches: allocating ~3 MB
     # afresh each time costs more in page faults than the search itself on a busy machine
@@ -198,8 +280,10 @@ def _astar_kernel(
     inv_llen = 1.0 / llen if llen > 0 else 0.0
     use_obs = wo > 0.0
     use_line = wl > 0.0 and llen > 0
+    line_cost = wc > 0.0 and llen > 0
     # with a consistent heuristic a successor whose f equals its parent's would be popped next
-    # anyway, so it is expanded at once without a heap round trip
+    # anyway, so it is expanded at once without a heap round trip (the line cost only adds to a
+    # step's cost, so the octile distance stays consistent with it)
     immediate = not use_obs and not use_line and we <= 1.0
     k = math.sqrt(2.0) - 1.0
     offs = np.array([-w, w, -1, 1, -w - 1, -w + 1, w - 1, w + 1])
@@ -207,6 +291,7 @@ def _astar_kernel(
     dcs = np.array([0, 0, -1, 1, -1, 1, -1, 1])
     side_a = np.array([0, 0, 0, 0, -w, -w, w, w])
     side_b = np.array([0, 0, 0, 0, -1, 1, -1, 1])
+    half_ds = 0.5 * (drs * ldc - dcs * ldr) * inv_llen  # half of how far each move goes across the line (cells)
 
     g[s] = 0.0
     parent[s] = s
@@ -237,6 +322,9 @@ def _astar_kernel(
             a = abs(ur - gr)
             b = abs(uc - gc)
             fu = gu + we * (max(a, b) + k * min(a, b))
+            su = 0.0
+            if line_cost:
+                su = ((ur - 1 - lr0) * ldc - (uc - 1 - lc0) * ldr) * inv_llen  # signed distance (cells) to the line
             for d in range(8):
                 v = u + offs[d]
                 if pad[v] != FREE:
@@ -245,9 +333,14 @@ def _astar_kernel(
                     # no corner cutting: both cells beside the diagonal must be free
                     if pad[u + side_a[d]] == BLOCKED or pad[u + side_b[d]] == BLOCKED:
                         continue
-                    gv = gu + 1.4142135623730951
+                    step = 1.4142135623730951
                 else:
-                    gv = gu + 1.0
+                    step = 1.0
+                if line_cost:
+                    e = abs(su + half_ds[d]) - band  # the step's midpoint
+                    if e > 0.0:
+                        step *= 1.0 + wc * e
+                gv = gu + step
                 if gv >= g[v]:
                     continue
                 g[v] = gv
@@ -479,7 +572,7 @@ def astar(
     grid: npt.ArrayLike,
     start: tuple[int, int],
     goal: tuple[int, int],
-    weights: HeuristicWeights = THESIS_WEIGHTS,
+    weights: HeuristicWeights = LINE_WEIGHTS,
     obstacle_distance_cells: npt.NDArray[np.floating] | None = None,
     obstacle_range_cells: float = DEFAULT_OBSTACLE_RANGE_CELLS,
     line: tuple[tuple[float, float], tuple[float, float]] | None = None,
@@ -489,7 +582,8 @@ def astar(
     `grid` is a bool mask (True = blocked) or a 0..100 array (>= 50 blocked).
     `obstacle_distance_cells` (cells, clipped at `obstacle_range_cells`) feeds the Wo term and
     is computed from the mask when Wo > 0 and it is not given. `line` gives the two (row, col)
-    points of the d_line term (default: start and goal). Raises InvalidCellError /
+    points of the d_line term and of the line cost (default: start and goal). `cost` is the path's
+    g: its length in cells, plus the line cost's penalty when Wc > 0. Raises InvalidCellError /
     GoalInObstacleError for a bad start or goal; an unreachable goal gives found=False.
     """
     blocked = as_blocked(grid)
@@ -527,6 +621,7 @@ def astar(
             flat, rows, cols, si, ti,
             float(weights.goal), float(weights.obstacle), float(weights.line), inv,
             float(lr0), float(lc0), float(lr1), float(lc1),
+            float(weights.line_cost), float(weights.line_band_cells),
             ws.pad, ws.g, ws.parent, ws.stack, ws.heap,
         )  # fmt: skip
         if cost != -1.0:
@@ -694,11 +789,12 @@ def cells_to_polyline(
 
 
 class AStarPlanner:
-    """`astar` planner: thesis heuristic A* on the occupancy grid, then round_edges (§5.2.2.1)."""
+    """`astar` planner: A* on the occupancy grid, then round_edges (§5.2.2.1); by default the line
+    cost (`LINE_WEIGHTS`), or the thesis's heuristic weights (`THESIS_WEIGHTS`), or any `HeuristicWeights`."""
 
     def __init__(
         self,
-        weights: HeuristicWeights = THESIS_WEIGHTS,
+        weights: HeuristicWeights = LINE_WEIGHTS,
         smoothing_tolerance_cells: float = 2.0,
     ) -> None:
         self.weights = weights

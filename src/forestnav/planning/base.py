@@ -51,18 +51,40 @@ class StraightPlanner:
         return [(segment.x0_m, segment.y0_m), (segment.x1_m, segment.y1_m)]
 
 
+ASTAR_WEIGHT_SETS = ("line", "thesis", "exact")  # the names of forestnav.planning.astar.WEIGHT_SETS
+
+
 @dataclass(frozen=True)
 class AStarConfig:
-    """`astar` parameters: the heuristic's weights (thesis §5.2.2.1) and the path smoothing."""
+    """`astar` parameters: a named weight set (the line cost, or the thesis's heuristic, §5.2.2.1), optional
+    heuristic weights in place of the set's, and the path smoothing.
 
-    weights: tuple[float, float, float] = (0.5, 8.0, 0.5)  # We (goal), Wo (1/obstacle distance), Wl (line)
+    `weight_set` "line" (the default) charges each step for its distance from the reference line, so a detour
+    returns to the line right after the obstacle; "thesis" is the thesis's heuristic (0.5, 8, 0.5) with no line
+    cost; "exact" the shortest path. A profile that gives `weights` and no `weight_set` (as every profile did
+    before the sets) keeps its old meaning: those heuristic weights, no line cost."""
+
+    weight_set: str | None = None  # line (g charges line distance), thesis, exact; null: line (thesis if `weights`)
+    weights: tuple[float, float, float] | None = None  # h's We (goal), Wo (1/obstacle), Wl (line); null: the set's
+    line_cost: float | None = None  # Wc: a step costs length*(1 + Wc*(cells off the line - 0.5)); null: the set's (0.1)
     smoothing_tolerance_cells: float = 2.0  # round_edges keeps the path within this of the grid path
 
     def __post_init__(self) -> None:
-        if not all(math.isfinite(w) and w >= 0.0 for w in self.weights):
+        if self.weight_set is not None and self.weight_set not in ASTAR_WEIGHT_SETS:
+            raise ValueError(f"weight_set must be one of {', '.join(ASTAR_WEIGHT_SETS)}, got {self.weight_set!r}")
+        if self.weights is not None and not all(math.isfinite(w) and w >= 0.0 for w in self.weights):
             raise ValueError(f"weights must be finite and >= 0, got {list(self.weights)}")
+        if self.line_cost is not None and not (math.isfinite(self.line_cost) and self.line_cost >= 0.0):
+            raise ValueError(f"line_cost must be finite and >= 0, got {self.line_cost}")
         if not self.smoothing_tolerance_cells >= 0.0:
             raise ValueError("smoothing_tolerance_cells must be >= 0")
+
+    @property
+    def set_name(self) -> str:
+        """The weight set in force: the one named, else "thesis" when `weights` is given, else "line"."""
+        if self.weight_set is not None:
+            return self.weight_set
+        return "thesis" if self.weights is not None else "line"
 
 
 @dataclass(frozen=True)
@@ -93,9 +115,9 @@ class _PlannerFactory:
 
 
 def _astar(cfg: AStarConfig) -> Planner:
-    from forestnav.planning.astar import AStarPlanner, HeuristicWeights
+    from forestnav.planning.astar import AStarPlanner, astar_weights
 
-    return AStarPlanner(HeuristicWeights(*cfg.weights), cfg.smoothing_tolerance_cells)
+    return AStarPlanner(astar_weights(cfg), cfg.smoothing_tolerance_cells)
 
 
 def _dstar_lite(cfg: DStarLiteConfig) -> Planner:

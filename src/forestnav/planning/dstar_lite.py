@@ -11,6 +11,19 @@ diagonal steps sqrt(2) (held as exact fixed-point integers), blocked cells canno
 corner cutting. Heuristic: the octile distance from the current start (consistent for this cost
 model), so the returned cost is the optimal one after any sequence of cell changes and start moves.
 
+The line cost of `astar`'s default weight set (`LINE_WEIGHTS`: a step charged for its distance from the
+reference line) is not charged here, and `dstar_lite` stays the exact shortest path. The repair itself
+would not stand in the way (the line is fixed for a goal, and a new goal starts a new search), but its
+exactness would cost more than the repair saves: the raise test rhs(s) == c(s, u) + g_old(u) and the stop
+test are exact because every cost is a sum of two integer constants; a line cost is a float per edge,
+which would have to be rounded to fixed point from the pair's lower-index cell (so that c(u, v) == c(v, u)
+bit for bit) at each of the places the kernels relax an edge, turning a table lookup into a few float
+operations and a rounding per successor of every vertex repaired or expanded. The planner's role is also
+the exact-length peer of `astar` (1, 0, 0), checked cost for cost in the benchmark's replanning study. A
+profile that wants detours that return to the line selects `astar` (its default set); benchmarks/detours.py
+shows the difference (on the forest pass, this planner's shortest path stays off the line about as long
+as the thesis's weights).
+
 A cell that changes state alters the edges of the 3 x 3 block around it (its own edges and
 the diagonals that pass beside it), so after a change every vertex of the union of those blocks
 gets its rhs recomputed from its successors (once, however many of the changed cells it borders)

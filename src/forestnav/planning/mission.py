@@ -1,9 +1,17 @@
-"""Mission executor: the waypoint sequence and, per goal, ALIGN -> TRACK -> REACHED.
+"""Mission executor: the waypoint sequence and, per goal, ALIGN -> TRACK -> REACHED (or SKIPPED).
 
 ALIGN turns in place until the heading is within the align tolerance of the direction
 to the goal (or the anti-stuck timeout passes); TRACK follows the segment from the
 previous waypoint (or the start) to the goal; the goal is REACHED when the remaining
 distance along the segment, or the distance to the goal, is within tolerance.
+
+Two ways on that the navigator decides (it knows the map and the planner):
+- a goal the planner moved out of an obstacle counts as reached at the moved point
+  (`goal_reached(now_s, at_xy)`), and the next line then starts there, where the machine is,
+  not at the waypoint inside the obstacle;
+- a goal with no path for `skip_unreachable_after_s` is skipped (`skip_goal`), and the next
+  line starts where the machine is. The mission is complete when every goal is reached or
+  skipped; `goals_reached` counts the reached ones only, `goals_skipped` the others.
 """
 
 from __future__ import annotations
@@ -26,21 +34,33 @@ class Phase(enum.Enum):
 
 @dataclass(frozen=True)
 class MissionConfig:
-    """When a goal counts as reached."""
+    """When a goal counts as reached, and when one that cannot be reached is given up."""
 
     goal_tolerance_m: float = 0.08  # a goal is reached when this close (or passed along the segment)
     pass_band_m: float = 1.0  # a passed goal counts only if the offset from the line is below this
+    # 20 s: twice the 10 s a saturated grid cell takes to fade once unseen, so what passed by (a ghost, a person) has
+    # cleared by then and what still closes the way is there to stay
+    skip_unreachable_after_s: float | None = 20.0  # a goal with no path this long is skipped; 0 or null: never
 
     def __post_init__(self) -> None:
         if self.goal_tolerance_m <= 0.0:
             raise ValueError("goal_tolerance_m must be positive")
+        s = self.skip_unreachable_after_s
+        if s is not None and not (math.isfinite(s) and s >= 0.0):
+            raise ValueError(f"skip_unreachable_after_s must be >= 0 s (0 or null: never skip), got {s}")
+
+    @property
+    def skip_after_s(self) -> float | None:
+        """The skip delay in force: None when skipping is off (0 or null)."""
+        s = self.skip_unreachable_after_s
+        return s if s else None
 
 
 @dataclass(frozen=True, slots=True)
 class MissionEvent:
     """A mission transition, for the summary and the recorders."""
 
-    kind: str  # "reached", "align_timeout", "aligned"
+    kind: str  # "reached", "skipped", "align_timeout", "aligned"
     goal_index: int
     t_s: float
 
@@ -77,6 +97,7 @@ class MissionExecutor:
         self.phase = Phase.ALIGN
         self.align_elapsed_s = 0.0
         self.events: list[MissionEvent] = []
+        self.skipped: list[int] = []  # indices of the goals skipped as unreachable
         self._started = False
 
     def _set_start(self, start_xy: tuple[float, float]) -> None:
@@ -94,7 +115,12 @@ class MissionExecutor:
 
     @property
     def goals_reached(self) -> int:
-        return self.goal_index
+        """Goals reached (a skipped goal is not)."""
+        return self.goal_index - len(self.skipped)
+
+    @property
+    def goals_skipped(self) -> int:
+        return len(self.skipped)
 
     @property
     def segment(self) -> Segment:
@@ -135,17 +161,30 @@ class MissionExecutor:
                 self.align_elapsed_s += dt_s
         return self.phase
 
-    def goal_reached(self, now_s: float) -> None:
-        """Count the current goal as reached now (the navigator's call when a planner moved it)."""
+    def goal_reached(self, now_s: float, at_xy: tuple[float, float] | None = None) -> None:
+        """Count the current goal as reached now (the navigator's call when a planner moved it); with
+        `at_xy` (where the machine is) the next line starts there instead of at the waypoint."""
+        self._advance(now_s, "reached", at_xy)
+
+    def skip_goal(self, now_s: float, at_xy: tuple[float, float]) -> None:
+        """Give the current goal up (unreachable); the next line starts at `at_xy`, where the machine is."""
+        if self.phase is not Phase.DONE:
+            self.skipped.append(self.goal_index)
+        self._advance(now_s, "skipped", at_xy)
+
+    def _advance(self, now_s: float, kind: str, at_xy: tuple[float, float] | None) -> None:
         if self.phase is Phase.DONE:
             return
-        self.events.append(MissionEvent("reached", self.goal_index, now_s))
+        self.events.append(MissionEvent(kind, self.goal_index, now_s))
         self.goal_index += 1
         if self.goal_index >= self.goals_total:
             self.phase = Phase.DONE
-        else:
-            self.phase = Phase.ALIGN
-            self.align_elapsed_s = 0.0
+            return
+        if at_xy is not None and self._segments:
+            (x0, y0), (x1, y1) = at_xy, self.waypoints[self.goal_index]
+            self._segments[self.goal_index] = Segment(float(x0), float(y0), x1, y1)
+        self.phase = Phase.ALIGN
+        self.align_elapsed_s = 0.0
 
     def _enter_goal(self, now_s: float, state: State) -> None:
         self.align_elapsed_s = 0.0

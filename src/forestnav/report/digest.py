@@ -34,6 +34,9 @@ MAX_EVENTS = 500  # stop events listed in the page
 LOG_HEAD, LOG_TAIL = 1000, 200  # log lines listed: the first and the last
 REFS_PER_GOAL = 20  # planned paths drawn per goal: the first ones and the last
 MAX_GOAL_LINES = 1000  # "new goal" lines on the time plots
+TRAIL_STEP_M = 0.05  # the coverage map's path keeps a pose each time the tool has moved this far
+TRAIL_TURN_RADIUS_M = 1.5  # a turn moves the tool's far end by yaw change x this (1.43 m: the default front tool)
+MAX_TRAIL_POSES = 400_000  # 20 km of path at 5 cm, 9.6 MB; a longer one keeps every other pose at twice the step
 # the report reads neither the inputs nor the GNSS status
 REPORT_TOPICS = DECODED_TOPICS - {S.T_GNSS_STATUS}
 
@@ -135,6 +138,48 @@ class Thinned:
             return self._kept
         if (self.n - 1) % self.stride == 0:
             return self._kept  # the last row is already kept
+        return np.concatenate((self._kept, self._last[None, :]))
+
+
+class PoseTrail:
+    """The poses (x, y, yaw) of a path of unknown length, one each time it has moved `step_m` since the last
+    kept one (a turn counts its yaw change times TRAIL_TURN_RADIUS_M), and always the last one.
+
+    What the coverage map sweeps the tool along: a stop keeps nothing, so the memory grows with the distance
+    driven, not with the time; past `max_poses` every other pose goes and the step doubles.
+    """
+
+    def __init__(self, step_m: float = TRAIL_STEP_M, max_poses: int = MAX_TRAIL_POSES) -> None:
+        self.step_m = step_m
+        self.max_poses = max(2, max_poses)
+        self.travel_m = 0.0
+        self._q = -1.0  # floor(travel / step) at the last pose seen
+        self._kept = np.zeros((0, 3))
+        self._last: FloatArray | None = None
+        self._last_kept = True
+
+    def add(self, x: npt.ArrayLike, y: npt.ArrayLike, yaw: npt.ArrayLike) -> None:
+        rows = np.column_stack([np.asarray(c, dtype=float) for c in (x, y, yaw)])
+        rows = rows[np.isfinite(rows).all(axis=1)]
+        if rows.shape[0] == 0:
+            return
+        prev = np.concatenate((rows[:1] if self._last is None else self._last[None, :], rows[:-1]))
+        turn = np.abs((rows[:, 2] - prev[:, 2] + math.pi) % (2 * math.pi) - math.pi)
+        s = self.travel_m + np.cumsum(np.hypot(*(rows[:, :2] - prev[:, :2]).T) + TRAIL_TURN_RADIUS_M * turn)
+        q = np.floor(s / self.step_m)
+        keep = q > np.r_[self._q, q[:-1]]
+        self._kept = np.concatenate((self._kept, rows[keep]))
+        self.travel_m, self._q = float(s[-1]), float(q[-1])
+        self._last, self._last_kept = rows[-1], bool(keep[-1])
+        while self._kept.shape[0] > self.max_poses:
+            self._kept = self._kept[::2]
+            self.step_m *= 2.0
+            self._q = math.floor(self.travel_m / self.step_m)
+
+    def poses(self) -> FloatArray:
+        """(n, 3) rows of x, y, yaw: the kept poses and the last one."""
+        if self._last is None or self._last_kept:
+            return self._kept
         return np.concatenate((self._kept, self._last[None, :]))
 
 
@@ -321,6 +366,8 @@ class Digest:
     has_true: bool = False
     est: Thinned = field(default_factory=Thinned)  # estimated path (x, y)
     true: Thinned = field(default_factory=Thinned)  # true path (x, y), simulator records only
+    trail: PoseTrail = field(default_factory=PoseTrail)  # the path (true, else estimated) the coverage map sweeps
+    setup: dict[str, str] | None = None  # the recorded profile, mission and start (forestnav.setup metadata)
     stopped: Thinned = field(default_factory=Thinned)  # where the machine was stopped (x, y)
     gnss: Thinned = field(default_factory=Thinned)  # antenna fixes (lat, lon)
     extent_lo: FloatArray = field(default_factory=lambda: np.full(2, np.inf))  # driven path's (x, y) extent
@@ -462,6 +509,10 @@ class _Digester:
         xs, ys = tk[key + "x_m"], tk[key + "y_m"]
         d.est.add(tk["est_x_m"], tk["est_y_m"])
         if "true_x_m" in tk:
+            d.trail.add(tk["true_x_m"], tk["true_y_m"], tk["true_yaw_rad"])
+        else:
+            d.trail.add(tk["est_x_m"], tk["est_y_m"], tk["filtered_yaw_rad"])
+        if "true_x_m" in tk:
             d.true.add(tk["true_x_m"], tk["true_y_m"])
         xy = np.column_stack((xs, ys))
         d.extent_lo = np.fmin(d.extent_lo, np.nanmin(xy, axis=0))
@@ -567,6 +618,7 @@ class _Digester:
     def finish(self, stream: RecordStream) -> Digest:
         d = self.d
         d.run_info, d.summary, d.error = stream.run_info, stream.summary, stream.error
+        d.setup = stream.setup
         d.interrupted = stream.interrupted
         d.counts = dict(stream.counts)
         if d.mission is None:

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from forestnav.coverage.measure import Coverage, run_coverage
+from forestnav.report.coverage_map import draw_coverage
 from forestnav.report.digest import Digest, Indices
 from forestnav.report.notes import moved_goals
 
@@ -158,6 +160,66 @@ def trajectory_figure(d: Digest) -> tuple[Any, dict[str, Any]]:
 
 def trajectory(d: Digest, path: Path) -> dict[str, Any]:
     fig, facts = trajectory_figure(d)
+    _save(fig, path)
+    return facts
+
+
+def digest_coverage(d: Digest) -> Coverage | None:
+    """The record's coverage (forestnav.coverage.measure): the recorded profile's tool swept along the kept
+    path (true, else estimated: `Digest.trail`) against the recorded mission's target minus the keep-outs of
+    its obstacles. None without a mission or a path. A profile or mission this forestnav cannot read back
+    leaves the default tool and the waypoint target."""
+    m, poses = d.mission, d.trail.poses()
+    if m is None or poses.shape[0] == 0:
+        return None
+    from forestnav.config.mission import parse_mission
+    from forestnav.config.profile import MachineProfile, parse_profile
+    from forestnav.core.errors import ForestnavError
+
+    setup = d.setup or {}
+    profile, area = MachineProfile(), None
+    try:
+        if "profile" in setup:
+            profile = parse_profile(setup["profile"], f"{d.path} (recorded profile)")
+        if "mission" in setup:
+            area = parse_mission(setup["mission"], f"{d.path} (recorded mission)").area
+    except ForestnavError:
+        pass  # an older record: the defaults still draw a map
+    segs = m["segments"]
+    line = [(segs[0]["x0_m"], segs[0]["y0_m"]), *((s["x1_m"], s["y1_m"]) for s in segs)] if segs else []
+    obstacles: list[Any] = []
+    if m["obstacles"]:
+        from shapely.geometry import Polygon
+
+        obstacles = [Polygon(ob) for ob in m["obstacles"] if len(ob) >= 3]
+    return run_coverage(poses[:, 0], poses[:, 1], poses[:, 2], area=area, line_xy=line, obstacles=obstacles,
+                        geometry=profile.geometry, grid=profile.grid_config())  # fmt: skip
+
+
+def coverage_figure(d: Digest) -> tuple[Any, dict[str, Any]] | None:
+    """The coverage map: worked, overlap and missed cells of the target, with the path the tool swept."""
+    cov = digest_coverage(d)
+    if cov is None:
+        return None
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7.5, 7.5), dpi=DPI)
+    facts = draw_coverage(ax, cov)
+    _draw_world(ax, d)
+    poses = d.trail.poses()
+    which = "true" if d.has_true else "estimated"
+    ax.plot(poses[:, 0], poses[:, 1], "-", color="tab:blue", lw=1.0, label=f"driven ({which})")
+    pct = "n/a" if cov.coverage_pct is None else f"{cov.coverage_pct:.1f} %"
+    title = (f"Coverage: {pct} of the coverable target ({cov.coverable_m2:.1f} m2), {cov.uncovered_m2:.1f} m2"
+             f" missed\n{which} path, {cov.map.cell_m * 100:.0f} cm cells")  # fmt: skip
+    _finish_map(ax, fig, title)
+    return fig, {**facts, "path": which, "poses": int(poses.shape[0]), "coverable_m2": cov.coverable_m2}
+
+
+def coverage(d: Digest, path: Path) -> dict[str, Any] | None:
+    got = coverage_figure(d)
+    if got is None:
+        return None
+    fig, facts = got
     _save(fig, path)
     return facts
 

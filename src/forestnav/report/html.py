@@ -44,7 +44,7 @@ def write_report(record_path: str | Path, out_dir: str | Path, *, progress: bool
     rep = Report(index=out / "index.html")
     n_goals = len(rec.mission["segments"]) if rec.mission is not None else 0
     # goal figures and rows are numbered from 1, as the navigator's notes are (goal_1 is the first waypoint)
-    jobs: list[tuple[str, Any, tuple[Any, ...]]] = [("trajectory", F.trajectory, ())]
+    jobs: list[tuple[str, Any, tuple[Any, ...]]] = [("trajectory", F.trajectory, ()), ("coverage", F.coverage, ())]
     jobs += [(f"goal_{F.goal_number(g)}", F.per_goal, (g,)) for g in range(n_goals)]
     jobs += [("cte", F.cte_over_time, ()), ("speeds", F.speeds, ()), ("heading", F.heading, ()),
              ("occupancy", F.occupancy, ()), ("safety", F.safety_timeline, ())]  # fmt: skip
@@ -62,6 +62,22 @@ def write_report(record_path: str | Path, out_dir: str | Path, *, progress: bool
         rep.pages["perception"] = page
     rep.index.write_text(_page(rec, rep.facts["cte"], goals, rep), encoding="utf-8")
     return rep
+
+
+def _coverage_facts(s: dict[str, Any], drawn: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """The coverage rows: the run's own figures (its summary), else those of the map drawn from the record."""
+    src = s if "coverage_pct" in s else (drawn or {})
+    if "coverage_pct" not in src:
+        return []
+
+    def pct(v: float | None) -> str:
+        return "n/a" if v is None else f"{v:.1f} %"
+
+    return [
+        ("coverage of the coverable target", pct(src["coverage_pct"])),
+        ("uncovered, worked", f"{src['uncovered_m2']:.1f} m2 missed, {src['worked_m2']:.1f} m2 worked in the target"),
+        ("overlap (worked by 2+ passes)", pct(src["overlap_pct"])),
+    ]
 
 
 def _page(rec: Digest, overall: dict[str, Any], goals: list[dict[str, Any]], rep: Report) -> str:
@@ -99,6 +115,7 @@ def _page(rec: Digest, overall: dict[str, Any], goals: list[dict[str, Any]], rep
             "n/a" if s.get("min_person_distance_m") is None else f"{s['min_person_distance_m']:.2f} m",
         ),
         ("stops", ", ".join(f"{k} {v}" for k, v in (s.get("stops") or {}).items()) or "none"),
+        *_coverage_facts(s, rep.facts.get("coverage")),
         ("ticks recorded", rec.n_ticks),
     ]
     if rec.cte.stride > 1:
@@ -154,6 +171,11 @@ after the start, as in the navigator's notes and the log.</p>
 <h2>Trajectory</h2>
 {img("trajectory", "The whole mission: reference segments, planned paths, driven path, GNSS fixes, stops")}
 <div class=goals>{goal_imgs}</div>
+<h2>Coverage</h2>
+<p>The tool's footprint swept along the path, against the target (the work area, or the tool-wide swath along
+each waypoint line) minus a keep-out round each obstacle: worked once, overlap (two or more passes), missed
+(README, the run contract).</p>
+{img("coverage", "Coverage map: worked, overlap, missed")}
 <h2>Cross-track error</h2>
 {img("cte", "Cross-track error over time")}
 <h2>Speeds and commands</h2>

@@ -1,12 +1,15 @@
 """Trajectory plot of a run: reference segments, the path driven, obstacles, waypoints, people paths,
-and the goals the planner moved (a goal inside an obstacle moves back along its line to a free point;
-the navigator notes it in the run summary's `notes`)."""
+the goals the planner moved (a goal inside an obstacle moves back along its line to a free point;
+the navigator notes it in the run summary's `notes`), and under them the coverage map (worked, overlap,
+missed: forestnav.coverage.measure)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
 
+from forestnav.coverage.measure import Coverage
+from forestnav.report.coverage_map import draw_coverage
 from forestnav.report.notes import moved_goals
 from forestnav.sim.runner import RunResult
 
@@ -20,6 +23,8 @@ def trajectory_figure(result: RunResult, title: str | None = None) -> Any:
 
     sc = result.scenario
     fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
+    cov = run_coverage_of(result)
+    draw_coverage(ax, cov)
     for i, seg in enumerate(result.segments):
         ax.plot(
             [seg.x0_m, seg.x1_m],
@@ -68,6 +73,9 @@ def trajectory_figure(result: RunResult, title: str | None = None) -> Any:
             f"\nCTE mean {100 * cte:.1f} cm, max {100 * s['cte_max_m']:.1f} cm,"
             f" goals {s['goals_reached']}/{s['goals_total']}"
         )
+    if cov.coverage_pct is not None:
+        over = "n/a" if cov.overlap_pct is None else f"{cov.overlap_pct:.1f} %"
+        subtitle += f"\ncoverage {cov.coverage_pct:.1f} %, {cov.uncovered_m2:.1f} m2 missed, overlap {over}"
     ax.set_title((title or sc.name) + "\n" + subtitle, fontsize=10)
     ax.set_xlabel("x east [m]")
     ax.set_ylabel("y north [m]")
@@ -76,6 +84,15 @@ def trajectory_figure(result: RunResult, title: str | None = None) -> Any:
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def run_coverage_of(result: RunResult) -> Coverage:
+    """The run's coverage: the one the run measured, else measured now from its trace."""
+    if result.coverage is not None:
+        return result.coverage
+    from forestnav.sim.runner import trace_coverage
+
+    return trace_coverage(result.scenario, result.profile or result.scenario.profile, result.trace)
 
 
 def plot_trajectory(result: RunResult, path: Path, title: str | None = None) -> None:

@@ -22,6 +22,7 @@ import numpy as np
 from forestnav.assembly import assemble
 from forestnav.config.profile import MachineProfile
 from forestnav.core.types import EStop, Measurement, Pose2D, Segment, TrackLevels
+from forestnav.coverage.measure import Coverage, run_coverage
 from forestnav.loop import ControlLoop
 from forestnav.metrics import MetricsRecorder, finite_or_none, holds_forward
 from forestnav.navigator import Navigator, Tick
@@ -67,6 +68,7 @@ class RunResult:
     scenario: Scenario
     segments: list[Segment]
     profile: MachineProfile | None = None  # the profile the navigator was assembled from (plugins, calibration)
+    coverage: Coverage | None = None  # what the tool worked (forestnav.coverage.measure): the summary's and figures'
 
 
 def inverse_mag_calibration(scenario: Scenario) -> MagCalibration:
@@ -223,7 +225,7 @@ def simulate(
     ]
     error: BaseException | None = None
 
-    def summary() -> dict[str, Any]:
+    def summary(cov: Coverage) -> dict[str, Any]:
         out: dict[str, Any] = {
             "scenario": scenario.name,
             "controller": profile.controller,
@@ -233,6 +235,7 @@ def simulate(
             "completed": nav.done and not nav.cancelled,
             "goals_reached": nav.mission.goals_reached,
             "goals_total": nav.mission.goals_total,
+            "goals_skipped": nav.mission.goals_skipped,  # unreachable for mission.skip_unreachable_after_s
             "collisions": metrics.collisions,
             "min_clearance_m": finite_or_none(metrics.min_clearance_m) if plant.world.obstacles else None,
             **metrics.cte_summary(),
@@ -242,6 +245,7 @@ def simulate(
             "min_person_distance_m": finite_or_none(metrics.min_person_distance_m),
             "unsafe_events": metrics.unsafe_events,
             "stops": dict(sorted(metrics.stops.items())),
+            **cov.keys(),  # coverage_pct, uncovered_m2, overlap_pct, worked_m2: the contract's next keys
             "align_timeouts": sum(1 for e in nav.mission.events if e.kind == "align_timeout"),
             "replans": nav.replans,
             "link_bytes_lost": plant.link.bytes_lost if plant.link is not None else None,
@@ -255,6 +259,10 @@ def simulate(
             out["error"] = f"{type(error).__name__}: {error}"
         return out
 
+    def result() -> RunResult:
+        cov = trace_coverage(scenario, profile, scorer.trace)
+        return RunResult(summary(cov), scorer.trace, scenario, segments, profile, cov)
+
     try:
         while plant.step_index <= max_steps:
             if plant.step_index % per_tick == 0:
@@ -264,9 +272,20 @@ def simulate(
             plant.advance()
     except BaseException as err:
         error = err
-        err.partial_result = RunResult(summary(), scorer.trace, scenario, segments, profile)  # type: ignore[attr-defined]
+        err.partial_result = result()  # type: ignore[attr-defined]
         raise
-    return RunResult(summary(), scorer.trace, scenario, segments, profile)
+    return result()
+
+
+def trace_coverage(scenario: Scenario, profile: MachineProfile, trace: Trace) -> Coverage:
+    """The run's coverage: the profile's tool swept along the true path, against the mission's target
+    (its area, else the swaths along start -> waypoints) minus the obstacles' keep-outs."""
+    s = scenario.world.start
+    return run_coverage(
+        trace.x_m, trace.y_m, trace.yaw_rad, area=scenario.mission.area,
+        line_xy=[(s.x_m, s.y_m), *scenario.mission.waypoints], obstacles=[o.geometry for o in scenario.world.obstacles],
+        geometry=profile.geometry, grid=profile.grid_config(),
+    )  # fmt: skip
 
 
 def _trace(trace: Trace, tick: Tick, pose: Pose2D, v_mps: float) -> None:

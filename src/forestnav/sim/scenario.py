@@ -214,7 +214,8 @@ WORLD_KEYS = [
 ]  # fmt: skip
 _MISSION_INLINE = [k for k in MISSION_KEYS if k not in ("name", "description")]
 _PROFILE_INLINE = [k for k in PROFILE_KEYS if k not in ("name", "description")]
-TOP_KEYS = ["name", "description", "machine", *_PROFILE_INLINE, *_MISSION_INLINE, *WORLD_KEYS]
+TOP_KEYS = ["name", "description", "machine", *_PROFILE_INLINE, *_MISSION_INLINE, *WORLD_KEYS, "coverage"]
+COVERAGE_KEYS = ["tool_width_m", "headland_m", "angle_deg", "order", "objective", "turn_radius_m", "split_size_m"]
 _PATH_KEYS = ("drive", "magnetometer")  # profile keys that may name a file, relative to their document
 
 
@@ -257,14 +258,22 @@ def _build(data: Mapping[str, Any], src: str) -> Scenario:
     for key in ("name", "start"):
         if key not in data:
             raise ScenarioError(src, key, "required key is missing")
-    if "waypoints" not in data and not has_mission_file:
-        raise ScenarioError(src, "waypoints", "required key is missing (or name a file with mission: FILE)")
+    area_mission = "area" in data and "waypoints" not in data and not has_mission_file
+    if "waypoints" not in data and not has_mission_file and not area_mission:
+        raise ScenarioError(
+            src, "waypoints", "required key is missing (or give the area to work with area:, or name a file with"
+            " mission: FILE)"
+        )
+    if "coverage" in data and not area_mission:
+        raise ScenarioError(src, "coverage", "plans the passes of an area mission: give area: instead of waypoints")
     name = to_str(data["name"], "name", src)
     description = to_str(data["description"], "description", src) if "description" in data else ""
 
     profile = _profile(data, src)
-    mission = _mission(data, src, name)
+    mission = _mission(data, src, name, area_mission)
     world = _world(data, src, profile, mission)
+    if area_mission:
+        mission, world = _area_mission(data, src, profile, world, mission)
     if mission.declination_rad is None:  # the operator gave the site's declination right
         mission = dataclasses.replace(mission, declination_rad=world.sensors.mag.declination_rad)
     steps = PHYSICS_RATE_HZ / profile.control_rate_hz
@@ -361,7 +370,7 @@ def _mounts_from_sensors(data: Mapping[str, Any], src: str) -> Mounts:
     )
 
 
-def _mission(data: Mapping[str, Any], src: str, name: str) -> MissionPlan:
+def _mission(data: Mapping[str, Any], src: str, name: str, area_mission: bool = False) -> MissionPlan:
     inline = {k: v for k, v in data.items() if k in _MISSION_INLINE}
     if isinstance(data.get("mission"), str):
         if inline:
@@ -369,7 +378,106 @@ def _mission(data: Mapping[str, Any], src: str, name: str) -> MissionPlan:
                 src, sorted(inline)[0], "the mission is in the file named by 'mission'; give it there, not both"
             )
         return load_mission(_referred(data, "mission", "mission", src))
+    if area_mission:  # the passes are planned once the machine and the world are known (_area_mission)
+        inline.pop("area")
+        return mission_from_mapping(inline, src, name=name, waypoints_required=False)
     return mission_from_mapping(inline, src, name=name)
+
+
+AREA_DURATION_FACTOR = 2.0  # an area mission with no duration_limit_s may run this many times its estimated time
+
+
+def _area_mission(
+    data: Mapping[str, Any], src: str, profile: MachineProfile, world: WorldConfig, mission: MissionPlan
+) -> tuple[MissionPlan, WorldConfig]:
+    """An area mission: plan the passes (forestnav.coverage.plan) for this machine in this world.
+
+    Obstacles wider than `coverage.split_size_m` across (a bounding circle's diameter; the tool width by
+    default, Fields2Cover's definition of a small obstacle) are planned round; smaller ones (trees) are left
+    to the planner's avoidance while driving, as are the area's own `trees`."""
+    from forestnav.coverage.area import area_from_mapping, load_area
+    from forestnav.coverage.plan import PlanError, plan_coverage, to_mission
+
+    m = expect_mapping(data["area"], "area", src)
+    if "file" in m:
+        check_keys(m, ["file", "part"], "area", src)
+        path = resolve(to_str(m["file"], "area.file", src), src)
+        if not path.exists():
+            raise ScenarioError(src, "area.file", f"area file {str(path)!r} not found")
+        part = to_int(m["part"], "area.part", src) if "part" in m else None
+        spec = load_area(path, datum=mission.datum if mission.has_datum else None, part=part)
+        if spec.datum is not None and mission.has_datum and spec.datum != mission.datum:
+            raise ScenarioError(
+                src, "area.file", f"{path} gives the datum {spec.datum}, the scenario {mission.datum}: give one"
+            )
+    else:
+        spec = area_from_mapping(m, src, path="area", keys=("boundary", "holes", "trees", "keep_out"))
+    cfg, split_m = _coverage_config(data.get("coverage"), src, profile)
+    trees = [(t.x_m, t.y_m, t.radius_m) for t in spec.trees]
+    big = []
+    for ob in world.obstacles:
+        if 2.0 * ob.bound_radius_m > split_m:
+            big.append(ob.geometry)
+        else:
+            trees.append((ob.cx_m, ob.cy_m, ob.bound_radius_m))
+    start = world.start
+    try:
+        plan = plan_coverage(spec.area, cfg, keep_out=spec.keep_out, obstacles=big, trees=trees,
+                             start_xy=(start.x_m, start.y_m))  # fmt: skip
+    except PlanError as err:
+        section = data.get("coverage")
+        if (isinstance(section, Mapping) and err.key in section) or err.key == "headland_m":
+            key = f"coverage.{err.key}"
+        else:
+            key = "geometry.tool_width_m" if err.key == "tool_width_m" else "area"
+        raise ScenarioError(src, key, err.problem) from None
+    fence = mission.geofence if mission.geofence is not None else plan.geofence
+    if mission.geofence is not None:
+        from forestnav.safety.supervisor import point_in_polygon
+
+        for x, y in plan.waypoints:
+            if not point_in_polygon(x, y, fence):
+                raise ScenarioError(
+                    src, "geofence", f"the planned passes reach ({x:.2f}, {y:.2f}) m, outside the geofence: widen it,"
+                    " or leave it out (the plan's own is the area grown by the body's overhang)"
+                )
+    planned = to_mission(plan, name=mission.name, datum=mission.datum, has_datum=mission.has_datum,
+                         description=mission.description, source=src)  # fmt: skip
+    mission = dataclasses.replace(planned, geofence=fence, declination_rad=mission.declination_rad)
+    if "duration_limit_s" not in data:
+        wanted_s = AREA_DURATION_FACTOR * plan.summary["estimated_time_s"]
+        limit = min(MAX_DURATION_S, max(world.duration_limit_s, wanted_s))
+        world = dataclasses.replace(world, duration_limit_s=float(math.ceil(limit)))
+    return mission, world
+
+
+def _coverage_config(value: Any, src: str, profile: MachineProfile) -> tuple[Any, float]:
+    """The scenario's `coverage:` section over the machine's defaults: (CoverageConfig, split size m)."""
+    from forestnav.coverage.plan import OBJECTIVES, ORDERS, config_for
+
+    m = expect_mapping(value, "coverage", src) if value is not None else {}
+    check_keys(m, COVERAGE_KEYS, "coverage", src)
+    width = (
+        _positive(m["tool_width_m"], "coverage.tool_width_m", src) if "tool_width_m" in m
+        else profile.geometry.tool_width_m
+    )  # fmt: skip
+    kw: dict[str, Any] = {}
+    for key in ("headland_m", "angle_deg"):
+        if key in m and m[key] != "auto":
+            kw[key] = to_float(m[key], f"coverage.{key}", src, minimum=0.0 if key == "headland_m" else None)
+    for key, choices in (("order", ORDERS), ("objective", OBJECTIVES)):
+        if key in m:
+            word = to_str(m[key], f"coverage.{key}", src)
+            if word not in choices:
+                raise ScenarioError(
+                    src, f"coverage.{key}", f"unknown {key} {word!r}; known: {', '.join(choices)}"
+                    + _did_you_mean(word, list(choices))
+                )
+            kw[key] = word
+    if "turn_radius_m" in m:
+        kw["turn_radius_m"] = to_float(m["turn_radius_m"], "coverage.turn_radius_m", src, minimum=0.0)
+    split = _positive(m["split_size_m"], "coverage.split_size_m", src) if "split_size_m" in m else width
+    return config_for(profile, width, **kw), split
 
 
 def _world(data: Mapping[str, Any], src: str, profile: MachineProfile, mission: MissionPlan) -> WorldConfig:

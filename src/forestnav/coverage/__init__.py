@@ -1,0 +1,1 @@
+"""Coverage: planning passes over a work area and measuring what a run worked."""
