@@ -31,7 +31,7 @@ typecheck: $(VENV)/.installed-test
 	$(BIN)/mypy src
 
 unit: $(VENV)/.installed-test
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadfile
 
 # ROS 1 is built for Debian's /usr/bin/python3: its tests run in a venv made from it that sees the
 # system's rospy and message packages (--system-site-packages), with forestnav installed on top.
