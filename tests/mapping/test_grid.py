@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -132,3 +133,93 @@ def test_bad_config_is_refused_with_the_field_named() -> None:
         GridConfig(hit_increment=0)
     with pytest.raises(ConfigError, match="obstacle_range_m"):
         GridConfig(obstacle_range_m=1.0)
+
+
+def _cells_by_meshgrid(grid: OccupancyGrid, corners: np.ndarray) -> set[tuple[int, int]]:
+    """The cells the first implementation (numpy, one box at a time) marked for a box's corners: the oracle."""
+    c = grid.config
+    res = c.resolution_m
+    cmin = np.floor((corners.min(axis=0) - (grid.origin_x_m, grid.origin_y_m)) / res).astype(int)
+    cmax = np.floor((corners.max(axis=0) - (grid.origin_x_m, grid.origin_y_m)) / res).astype(int)
+    c0, r0 = max(int(cmin[0]), 0), max(int(cmin[1]), 0)
+    c1, r1 = min(int(cmax[0]), c.cols - 1), min(int(cmax[1]), c.rows - 1)
+    if c0 > c1 or r0 > r1:
+        return set()
+    xs = grid.origin_x_m + (np.arange(c0, c1 + 1) + 0.5) * res
+    ys = grid.origin_y_m + (np.arange(r0, r1 + 1) + 0.5) * res
+    px, py = np.meshgrid(xs, ys)
+    inside = np.ones(px.shape, dtype=bool)
+    for i in range(4):
+        ax, ay = corners[i]
+        bx, by = corners[(i + 1) % 4]
+        inside &= (bx - ax) * (py - ay) - (by - ay) * (px - ax) >= -1e-9
+    if not inside.any():
+        mx, my = corners.mean(axis=0)
+        row, col = grid.world_to_cell(float(mx), float(my))
+        return {(row, col)} if grid.in_bounds(row, col) else set()
+    rr, cc = np.nonzero(inside)
+    return {(int(r) + r0, int(q) + c0) for r, q in zip(rr, cc, strict=True)}
+
+
+def test_rasterised_cells_match_the_numpy_oracle_on_random_boxes() -> None:
+    rng = np.random.default_rng(5)
+    grid = OccupancyGrid(GridConfig(rows=80, cols=80), center_xy_m=(3.0, -2.0))  # 20 m: some boxes cross the edge
+    boxes_seen = cells_seen = 0
+    for _ in range(300):
+        pose = Pose2D(float(rng.uniform(-5, 10)), float(rng.uniform(-8, 4)), float(rng.uniform(-math.pi, math.pi)))
+        box = ObstacleBox(float(rng.uniform(-12, 12)), float(rng.uniform(-12, 12)), float(rng.uniform(0.02, 4.0)),
+                          float(rng.uniform(0.02, 2.0)), float(rng.uniform(-math.pi, math.pi)))
+        expected = _cells_by_meshgrid(grid, box_corners_world(pose, box))
+        grid.clear()
+        hits = grid.add_boxes(pose, [box])
+        got = {(int(r), int(q)) for r, q in np.argwhere(grid.values > 0)}
+        assert got == expected and hits == len(expected), (pose, box)
+        boxes_seen += bool(expected)
+        cells_seen += len(expected)
+    assert boxes_seen > 150 and cells_seen > 5000  # most boxes land in the window, with tens of cells each
+
+
+def test_overlapping_boxes_in_one_message_add_up_and_count_one_occupancy_change_each() -> None:
+    grid = OccupancyGrid()
+    v0 = grid.occupancy_version
+    grid.add_boxes(ORIGIN, [BOX, BOX, BOX])  # 25, 50 (crosses the threshold), 75
+    assert grid.value_at(5.0, 0.0) == 75 and grid.occupancy_version == v0 + 1
+    assert grid.add_boxes(ORIGIN, []) == 0
+
+
+def _clearance_by_numpy(grid: OccupancyGrid, path: np.ndarray, step: float) -> float:
+    """The first implementation of `path_clearance_m` (numpy samples per segment): the oracle."""
+    samples = [path[:1]]
+    for a, b in itertools.pairwise(path):
+        n = max(math.ceil(float(np.hypot(*(b - a))) / step), 1)
+        samples.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    allp = np.concatenate(samples)
+    rc = np.floor((allp[:, ::-1] - (grid.origin_y_m, grid.origin_x_m)) / grid.resolution_m).astype(int)
+    ok = (rc[:, 0] >= 0) & (rc[:, 0] < grid.config.rows) & (rc[:, 1] >= 0) & (rc[:, 1] < grid.config.cols)
+    if not ok.any():
+        return math.inf
+    m = float(grid.obstacle_distance_m()[rc[ok, 0], rc[ok, 1]].min())
+    return math.inf if m >= grid.config.obstacle_range_m else m
+
+
+def test_path_clearance_matches_the_numpy_oracle_on_random_paths() -> None:
+    rng = np.random.default_rng(9)
+    cfg = GridConfig(rows=120, cols=120)
+    grid = OccupancyGrid(cfg)
+    for _ in range(2):
+        centres = rng.uniform(-10, 10, (60, 2))
+        grid.add_boxes(ORIGIN, [ObstacleBox(float(x), float(y), 1.0, 0.6, 0.3) for x, y in centres])
+    fresh = OccupancyGrid(cfg)  # the same cells, its distance map never computed: searched about each sample
+    fresh.values[:] = grid.values
+    finite = 0
+    for _ in range(60):
+        path = np.cumsum(rng.normal(0.0, 2.0, (int(rng.integers(1, 12)), 2)), axis=0) + rng.uniform(-8, 8, 2)
+        step = float(rng.choice([0.125, 0.3]))
+        expected = _clearance_by_numpy(grid, path, step)  # (computes grid's distance map)
+        assert grid.path_clearance_m(path, step) == expected
+        assert fresh.path_clearance_m(path, step) == expected
+        finite += math.isfinite(expected)
+    assert finite > 20 and fresh._dist_m is None
+    assert grid.path_clearance_m(np.zeros((0, 2))) == math.inf
+    assert grid.path_clearance_m([[500.0, 500.0], [600.0, 500.0]]) == math.inf  # out of the window
+    assert fresh.path_clearance_m([[500.0, 500.0], [600.0, 500.0]]) == math.inf

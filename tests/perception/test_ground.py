@@ -13,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from forestnav.perception.ground import ground_height, remove_ground
+from forestnav.perception.ground import ground_height, remove_ground, split_obstacles
 
 VLP16_ELEVATIONS_RAD = np.radians(np.arange(-15.0, 16.0, 2.0))
 VLP16_AZIMUTHS_RAD = np.radians(np.arange(1800) * 0.2)
@@ -188,3 +188,112 @@ def test_empty_cloud_gives_empty_arrays_and_a_bad_shape_is_a_value_error() -> No
     assert mask.shape == (0,) and g.shape == (0,)
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         ground_height(np.zeros((4, 2)))
+
+
+def _ground_by_windows(xyz: npt.NDArray[np.float64], *, cell_m: float = 0.5, half_extent_m: float = 30.0,
+                       fit_cells: int = 6) -> npt.NDArray[np.float64]:
+    """The first implementation (each window summed cell by cell, ring by ring; the other parameters at their
+    defaults) in plain Python: the oracle of the kernel's running sums and packed ring counts."""
+    rise, seed_tol, cone, plane_tol, band, ridge = math.tan(math.radians(30.0)), 0.05, 2, 0.1, 0.75, 0.01
+    nx = math.ceil(2.0 * half_extent_m / cell_m)
+    cx_of = np.clip(((xyz[:, 0] + half_extent_m) // cell_m).astype(int), 0, nx - 1)
+    cy_of = np.clip(((xyz[:, 1] + half_extent_m) // cell_m).astype(int), 0, nx - 1)
+    cells = cy_of * nx + cx_of
+    low: dict[int, int] = {}
+    for i, c in enumerate(cells.tolist()):
+        if c not in low or xyz[i, 2] < xyz[low[c], 2]:
+            low[c] = i
+    pt = {c: xyz[i] for c, i in low.items()}
+    rng_of = {c: math.hypot(p[0], p[1]) for c, p in pt.items()}
+
+    def around(c: int, rad: int) -> list[int]:  # the occupied cells of the square's rim, ring `rad`
+        cx, cy = c % nx, c // nx
+        out = []
+        for dy in range(-rad, rad + 1):
+            for dx in range(-rad, rad + 1):
+                if max(abs(dx), abs(dy)) == rad and 0 <= cx + dx < nx and 0 <= cy + dy < nx:
+                    m = (cy + dy) * nx + cx + dx
+                    if m in pt:
+                        out.append(m)
+        return out
+
+    seed = {}
+    for c, p in pt.items():
+        seed[c] = all(not (pt[m][2] + rise * math.hypot(p[0] - pt[m][0], p[1] - pt[m][1]) + seed_tol < p[2])
+                      for r in range(1, cone + 1) for m in around(c, r))
+
+    def fit(c: int, seeds: dict[int, bool], leave_out: bool, need: int, side: int) -> tuple[float, float, float, int]:
+        xc = -half_extent_m + (c % nx + 0.5) * cell_m
+        yc = -half_extent_m + (c // nx + 0.5) * cell_m
+        rc = rng_of[c]
+        used: list[npt.NDArray[np.float64]] = []
+        near = far = 0
+        for rad in range(fit_cells + 1):
+            for m in around(c, rad):
+                if not seeds[m] or (leave_out and m == c):
+                    continue
+                dr = rng_of[m] - rc
+                near += dr < -band
+                far += dr > band
+                if leave_out and -band <= dr <= band:
+                    continue
+                used.append(pt[m] - (xc, yc, 0.0))
+            if rad >= 1 and len(used) >= need and near >= side and far >= side:
+                break
+        if not used:
+            return math.nan, 0.0, 0.0, 0
+        u = np.array(used)
+        m_ = u.mean(axis=0)
+        d = u - m_
+        cxx, cyy = d[:, 0] @ d[:, 0] + ridge * len(u), d[:, 1] @ d[:, 1] + ridge * len(u)
+        cxy, cxz, cyz = d[:, 0] @ d[:, 1], d[:, 0] @ d[:, 2], d[:, 1] @ d[:, 2]
+        det = cxx * cyy - cxy * cxy
+        gb, gc = (cyy * cxz - cxy * cyz) / det, (cxx * cyz - cxy * cxz) / det
+        g = math.hypot(gb, gc)
+        if g > rise:
+            gb, gc = gb * rise / g, gc * rise / g
+        ok = near >= side and far >= side
+        return m_[2] - gb * m_[0] - gc * m_[1], gb, gc, int(ok)
+
+    kept = dict(seed)
+    for c in pt:
+        if seed[c]:
+            a, b, gc, ok = fit(c, seed, True, 4, 2)
+            xc, yc = -half_extent_m + (c % nx + 0.5) * cell_m, -half_extent_m + (c // nx + 0.5) * cell_m
+            if ok and pt[c][2] - (a + b * (pt[c][0] - xc) + gc * (pt[c][1] - yc)) > plane_tol:
+                kept[c] = False
+    planes = {}
+    for c in pt:
+        a, b, gc, _ = fit(c, kept, False, 3, 1)
+        planes[c] = (pt[c][2], 0.0, 0.0) if math.isnan(a) else (a, b, gc)
+    xc_of = -half_extent_m + (cx_of + 0.5) * cell_m
+    yc_of = -half_extent_m + (cy_of + 0.5) * cell_m
+    abc = np.array([planes[c] for c in cells.tolist()])
+    return abc[:, 0] + abc[:, 1] * (xyz[:, 0] - xc_of) + abc[:, 2] * (xyz[:, 1] - yc_of)
+
+
+@pytest.mark.parametrize(("slope_deg", "fit_cells"), [(0.0, 6), (20.0, 6), (10.0, 9)])
+def test_ground_heights_match_the_window_by_window_oracle(slope_deg: float, fit_cells: int) -> None:
+    rng = np.random.default_rng(int(slope_deg) + fit_cells)
+    objects: list[Cyl | Prism] = [Cyl(5.0, 2.0, 0.3, 8.0), Cyl(9.0, -3.0, 0.25, 1.75), Cyl(-6.0, 4.0, 0.4, 8.0),
+                                  Prism(7.0, 6.0, 1.0, 0.6, 0.4, 0.4), Prism(-4.0, -7.0, 2.0, 1.0, -0.7, 1.5)]
+    xyz, _, truth = vlp16_scan(rng, objects, slope_rad=math.radians(slope_deg), slope_dir_rad=0.7)
+    pts, _ = _crop(xyz, truth, max_range_m=12.0)
+    expected = _ground_by_windows(pts, half_extent_m=12.0, fit_cells=fit_cells)  # (fit_cells > 7: the kernel walks)
+    got = ground_height(pts, half_extent_m=12.0, fit_cells=fit_cells)
+    assert np.abs(got - expected).max() < 1e-9
+    assert np.array_equal(pts[:, 2] - got > 0.15, pts[:, 2] - expected > 0.15)
+    assert (pts[:, 2] - got > 0.15).sum() > 200  # the objects are there
+
+
+def test_split_obstacles_is_remove_ground_with_the_height_band() -> None:
+    rng = np.random.default_rng(11)
+    xyz, _, truth = vlp16_scan(rng, [Cyl(6.0, 2.0, 0.3, 8.0), Prism(8.0, -7.0, 1.0, 0.6, 0.4, 0.4)])
+    pts, _ = _crop(xyz, truth)
+    mask, g = remove_ground(pts)
+    keep = mask & (pts[:, 2] - g <= 3.0)
+    obs, obs_g, n_ground = split_obstacles(pts, max_height_m=3.0)
+    assert np.array_equal(obs, pts[keep]) and np.array_equal(obs_g, g[keep])
+    assert n_ground == int((~mask).sum()) and 0 < len(obs) < int(mask.sum())  # the trunk reaches above 3 m
+    e, eg, en = split_obstacles(np.zeros((0, 3)))
+    assert e.shape == (0, 3) and eg.shape == (0,) and en == 0

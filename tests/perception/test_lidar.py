@@ -151,6 +151,18 @@ def test_a_malformed_cloud_is_a_counted_rejection_not_an_error(cloud: object, re
     assert ok == ObstacleBoxes(0.1, ())
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_point_is_named_before_the_later_faults_of_the_same_cloud(bad: float) -> None:
+    # the finiteness is checked by the levelling kernel as it goes; the order of the reasons is kept
+    pipe = CloudPipeline()
+    xyz = np.array([[5.0, 0.0, -1.5], [4.0, 1.0, -1.5], [6.0, -1.0, bad]], np.float64)
+    assert pipe.process(PointCloud(0.0, xyz, np.zeros(2, np.uint8)), None) is None  # a ring fault too
+    assert pipe.process(PointCloud(0.0, xyz, np.zeros(3, np.uint8)), Pose2D(math.nan, 0.0, 0.0)) is None
+    assert pipe.process(PointCloud(0.0, xyz, np.zeros(3, np.uint8)), None) is None
+    assert pipe.stats.rejected["xyz_non_finite"] == 3 and sum(pipe.stats.rejected.values()) == 3
+    assert pipe.stats.scans == 0 and pipe.stats.points_in == 0
+
+
 def test_a_bad_pose_or_attitude_is_a_counted_rejection() -> None:
     pipe = CloudPipeline()
     cloud = PointCloud(0.0, np.array([[5.0, 0.0, -1.5]], np.float32), np.zeros(1, np.uint8))

@@ -153,6 +153,28 @@ def test_the_tracker_is_deterministic() -> None:
         assert np.array_equal(a, b)
 
 
+def test_association_on_plain_floats_and_in_numpy_gives_the_same_tracks(monkeypatch: pytest.MonkeyPatch) -> None:
+    import forestnav.perception.tracking as tracking
+
+    def run(small: int) -> tuple[list[np.ndarray], int, int]:
+        monkeypatch.setattr(tracking, "SMALL_ASSOCIATION", small)
+        rng = np.random.default_rng(8)  # a crowd: up to 40 boxes a scan, many near each other
+        tr = BoxTracker()
+        outs = []
+        for i in range(30):
+            centres = rng.uniform(-8, 8, (int(rng.integers(0, 40)), 2))
+            dets = np.column_stack([centres, rng.uniform(0.2, 2.0, (len(centres), 2)),
+                                    rng.uniform(-1.5, 1.5, len(centres))])
+            outs.append(tr.update(i * DT, dets, np.ones(len(dets)), Pose2D(0.05 * i, 0.0, 0.01 * i))[0])
+        return outs, tr.ghosts_dropped, tr.confirmed_lost
+
+    small, big = run(10**9), run(0)
+    assert small[1:] == big[1:] and small[1] > 0
+    assert sum(len(o) for o in small[0]) > 100
+    for a, b in zip(small[0], big[0], strict=True):
+        assert np.array_equal(a, b)
+
+
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"confirm_hits": 4, "confirm_window": 3}, "confirm_hits"),
     ({"max_coast_scans": 5, "forget_scans": 3}, "forget_scans"),

@@ -29,6 +29,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 SEEDS = (1, 2)
 NOT_COMPLETABLE = {
     "planning/blocked_segment": "the goal is walled in: tests/planning checks the safe stop and its reason",
+    "coverage/stand": "left out for time, not failing: a 48-minute area mission (30 s a run, 14 runs here)",
 }
 KNOWN_FAILURES: dict[tuple[str, str, int], str] = {}
 

@@ -31,10 +31,10 @@ heuristic reuses for its 1/d_obstacle term). Derived arrays are cached per map v
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Iterable
 
+import numba
 import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
@@ -53,10 +53,93 @@ def box_corners_world(pose: Pose2D, box: ObstacleBox) -> npt.NDArray[np.float64]
     return in_sensor @ np.array([[cp, sp], [-sp, cp]]) + (pose.x_m, pose.y_m)
 
 
+@numba.njit(cache=True, nogil=True)
+def _raise_boxes(values: npt.NDArray[np.uint8], boxes: npt.NDArray[np.float64], pose_x_m: float, pose_y_m: float,
+                 pose_yaw_rad: float, origin_x_m: float, origin_y_m: float, res_m: float, hit_increment: int,
+                 threshold: int) -> tuple[int, int]:
+    """Raise the cells whose centres lie inside each sensor-frame box (K, 5: x, y, length, width, yaw) seen from
+    the sensor pose, in order; returns (cell hits, boxes that made a cell cross `threshold`).
+
+    Per box: the corners as `box_corners_world` computes them, the cells of their bounding range clipped to the
+    window, and a cell is inside when its centre is left of (or on, within 1e-9) every edge of the CCW
+    rectangle; a box thinner than a cell marks the cell holding its corners' mean."""
+    rows, cols = values.shape
+    cp, sp = math.cos(pose_yaw_rad), math.sin(pose_yaw_rad)
+    qx = np.empty(4)
+    qy = np.empty(4)
+    hits = 0
+    crossings = 0
+    for k in range(boxes.shape[0]):
+        hl, hw = 0.5 * boxes[k, 2], 0.5 * boxes[k, 3]
+        cb, sb = math.cos(boxes[k, 4]), math.sin(boxes[k, 4])
+        for i in range(4):  # (hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw): counter-clockwise
+            lx = hl if i == 0 or i == 3 else -hl
+            ly = hw if i < 2 else -hw
+            sx = lx * cb + ly * -sb + boxes[k, 0]
+            sy = lx * sb + ly * cb + boxes[k, 1]
+            qx[i] = sx * cp + sy * -sp + pose_x_m
+            qy[i] = sx * sp + sy * cp + pose_y_m
+        c0 = max(math.floor((min(qx[0], qx[1], qx[2], qx[3]) - origin_x_m) / res_m), 0)
+        r0 = max(math.floor((min(qy[0], qy[1], qy[2], qy[3]) - origin_y_m) / res_m), 0)
+        c1 = min(math.floor((max(qx[0], qx[1], qx[2], qx[3]) - origin_x_m) / res_m), cols - 1)
+        r1 = min(math.floor((max(qy[0], qy[1], qy[2], qy[3]) - origin_y_m) / res_m), rows - 1)
+        if c0 > c1 or r0 > r1:
+            continue
+        n = 0
+        crossed = False
+        for r in range(r0, r1 + 1):
+            py = origin_y_m + (r + 0.5) * res_m
+            for c in range(c0, c1 + 1):
+                px = origin_x_m + (c + 0.5) * res_m
+                inside = True
+                for i in range(4):
+                    j = (i + 1) % 4
+                    if not (qx[j] - qx[i]) * (py - qy[i]) - (qy[j] - qy[i]) * (px - qx[i]) >= -1e-9:
+                        inside = False  # (written so that a NaN is outside)
+                        break
+                if inside:
+                    before = int(values[r, c])
+                    raised = min(before + hit_increment, 100)
+                    values[r, c] = raised
+                    crossed |= before < threshold <= raised
+                    n += 1
+        if n == 0:  # a box thinner than a cell still marks the cell holding its centre
+            mx = (qx[0] + qx[1] + qx[2] + qx[3]) / 4.0
+            my = (qy[0] + qy[1] + qy[2] + qy[3]) / 4.0
+            r = math.floor((my - origin_y_m) / res_m)
+            c = math.floor((mx - origin_x_m) / res_m)
+            if not (0 <= r < rows and 0 <= c < cols):
+                continue
+            before = int(values[r, c])
+            raised = min(before + hit_increment, 100)
+            values[r, c] = raised
+            crossed = before < threshold <= raised
+            n = 1
+        hits += n
+        crossings += crossed
+    return hits, crossings
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the grid's kernels on a tiny grid; the grid calls it when built."""
+    global _warm
+    if not _warm:
+        _raise_boxes(np.zeros((8, 8), dtype=np.uint8), np.array([[1.0, 1.0, 0.5, 0.5, 0.1]]), 0.0, 0.0, 0.0,
+                     0.0, 0.0, 0.25, 25, 50)
+        path = np.array([[0.1, 0.1], [1.0, 1.2]])
+        _path_min(np.zeros((8, 8), dtype=np.float32), path, 0.125, 0.0, 0.0, 0.25)
+        _path_min_occupied(np.full((8, 8), 60, dtype=np.uint8), 50, path, 0.125, 0.0, 0.0, 0.25, 12.0)
+        _warm = True
+
+
 class OccupancyGrid:
     """Rolling-window occupancy grid (thesis §5.2.2); state is the job, so it is a class."""
 
     def __init__(self, config: GridConfig | None = None, center_xy_m: tuple[float, float] = (0.0, 0.0)) -> None:
+        warm_up()  # at construction, never inside a control tick
         self.config = config or GridConfig()
         c = self.config
         self.values = np.zeros((c.rows, c.cols), dtype=np.uint8)
@@ -121,46 +204,17 @@ class OccupancyGrid:
 
     def add_boxes(self, sensor_pose: Pose2D, boxes: Iterable[ObstacleBox]) -> int:
         """Raise the cells whose centres lie inside each box; returns how many cell hits were applied."""
-        hits = 0
-        for box in boxes:
-            hits += self._add_polygon(box_corners_world(sensor_pose, box))
+        arr = np.array([(b.x_m, b.y_m, b.length_m, b.width_m, b.yaw_rad) for b in boxes], dtype=np.float64)
+        if arr.size == 0:
+            return 0
+        c = self.config
+        hits, crossings = _raise_boxes(self.values, arr.reshape(-1, 5), float(sensor_pose.x_m),
+                                       float(sensor_pose.y_m), float(sensor_pose.yaw_rad), self.origin_x_m,
+                                       self.origin_y_m, c.resolution_m, c.hit_increment, c.occupied_threshold)
+        self.occupancy_version += crossings
         if hits:
             self.version += 1
-        return hits
-
-    def _add_polygon(self, corners: npt.NDArray[np.float64]) -> int:
-        c = self.config
-        res = c.resolution_m
-        cmin = np.floor((corners.min(axis=0) - (self.origin_x_m, self.origin_y_m)) / res).astype(int)
-        cmax = np.floor((corners.max(axis=0) - (self.origin_x_m, self.origin_y_m)) / res).astype(int)
-        c0, r0 = max(int(cmin[0]), 0), max(int(cmin[1]), 0)
-        c1, r1 = min(int(cmax[0]), c.cols - 1), min(int(cmax[1]), c.rows - 1)
-        if c0 > c1 or r0 > r1:
-            return 0
-        xs = self.origin_x_m + (np.arange(c0, c1 + 1) + 0.5) * res
-        ys = self.origin_y_m + (np.arange(r0, r1 + 1) + 0.5) * res
-        px, py = np.meshgrid(xs, ys)
-        inside = np.ones(px.shape, dtype=bool)
-        for i in range(4):  # convex CCW polygon: inside = left of (or on) every edge
-            ax, ay = corners[i]
-            bx, by = corners[(i + 1) % 4]
-            inside &= (bx - ax) * (py - ay) - (by - ay) * (px - ax) >= -1e-9
-        if not inside.any():
-            # a box thinner than a cell still marks the cell holding its centre
-            mx, my = corners.mean(axis=0)
-            row, col = self.world_to_cell(float(mx), float(my))
-            if not self.in_bounds(row, col):
-                return 0
-            inside = np.zeros(px.shape, dtype=bool)
-            inside[row - r0, col - c0] = True
-        view = self.values[r0 : r1 + 1, c0 : c1 + 1]
-        before = view[inside]
-        raised = np.minimum(before.astype(np.int16) + c.hit_increment, 100)
-        view[inside] = raised.astype(np.uint8)
-        thr = c.occupied_threshold
-        if ((before < thr) & (raised >= thr)).any():
-            self.occupancy_version += 1
-        return int(inside.sum())
+        return int(hits)
 
     def decay(self, now_s: float) -> int:
         """Apply every decay period completed since the last one; returns how many were applied."""
@@ -253,23 +307,84 @@ class OccupancyGrid:
         return self.in_bounds(row, col) and bool(self.blocked_mask()[row, col])
 
     def path_clearance_m(self, path_xy: npt.ArrayLike, step_m: float | None = None) -> float:
-        """Smallest obstacle distance met along a polyline (sampled at `step_m`, default half a cell)."""
-        pts = np.asarray(path_xy, dtype=np.float64).reshape(-1, 2)
+        """Smallest obstacle distance met along a polyline (sampled at `step_m`, default half a cell).
+
+        The same value `obstacle_distance_m()` holds at the samples' cells, found about each sample alone: the
+        navigator asks after every change of the occupied cells, far more often than it replans."""
+        pts = np.ascontiguousarray(np.asarray(path_xy, dtype=np.float64).reshape(-1, 2))
         if len(pts) == 0:
             return math.inf
-        step = step_m or 0.5 * self.config.resolution_m
-        samples = [pts[:1]]
-        for a, b in itertools.pairwise(pts):
-            n = max(math.ceil(float(np.hypot(*(b - a))) / step), 1)
-            samples.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
-        allp = np.concatenate(samples)
-        rc = np.floor((allp[:, ::-1] - (self.origin_y_m, self.origin_x_m)) / self.config.resolution_m).astype(int)
-        ok = (rc[:, 0] >= 0) & (rc[:, 0] < self.config.rows) & (rc[:, 1] >= 0) & (rc[:, 1] < self.config.cols)
-        if not ok.any():
-            return math.inf
-        d = self.obstacle_distance_m()[rc[ok, 0], rc[ok, 1]]
-        m = float(d.min())
-        return math.inf if m >= self.config.obstacle_range_m else m
+        c = self.config
+        step = step_m or 0.5 * c.resolution_m
+        if self._cache_version == self.occupancy_version and self._dist_m is not None:
+            m = _path_min(self._dist_m, pts, float(step), self.origin_x_m, self.origin_y_m, c.resolution_m)
+        else:
+            m = _path_min_occupied(self.values, c.occupied_threshold, pts, float(step), self.origin_x_m,
+                                   self.origin_y_m, c.resolution_m, c.obstacle_range_m / c.resolution_m)
+        return math.inf if m >= c.obstacle_range_m else m
+
+
+@numba.njit(cache=True, nogil=True)
+def _path_min(dist_m: npt.NDArray[np.float32], pts: npt.NDArray[np.float64], step_m: float, origin_x_m: float,
+              origin_y_m: float, res_m: float) -> float:
+    """Least `dist_m` over the cells of the polyline's samples in the window (inf: none in it): its first vertex,
+    then each segment's ceil(length / step_m) (at least 1) evenly spaced points up to its end vertex."""
+    rows, cols = dist_m.shape
+    best = math.inf
+    for s in range(pts.shape[0]):
+        ax, ay = pts[max(s - 1, 0), 0], pts[max(s - 1, 0), 1]
+        bx, by = pts[s, 0], pts[s, 1]
+        n = 1 if s == 0 else max(math.ceil(math.hypot(bx - ax, by - ay) / step_m), 1)
+        for k in range(1, n + 1):
+            if s == 0:
+                x, y = bx, by
+            else:
+                f = k / n
+                x = ax + (bx - ax) * f
+                y = ay + (by - ay) * f
+            r = math.floor((y - origin_y_m) / res_m)
+            c = math.floor((x - origin_x_m) / res_m)
+            if 0 <= r < rows and 0 <= c < cols:
+                best = min(best, float(dist_m[r, c]))
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def _path_min_occupied(values: npt.NDArray[np.uint8], threshold: int, pts: npt.NDArray[np.float64], step_m: float,
+                       origin_x_m: float, origin_y_m: float, res_m: float, range_cells: float) -> float:
+    """`_path_min` over the distances `clipped_distance_cells` gives (times the resolution, in float32 as the
+    grid keeps them), each found from the occupied cells (values >= threshold) within range of its cell."""
+    rows, cols = values.shape
+    reach = math.ceil(range_cells)
+    far = np.float32(range_cells) * np.float32(res_m)
+    best = math.inf
+    last_r = last_c = -1
+    for s in range(pts.shape[0]):
+        ax, ay = pts[max(s - 1, 0), 0], pts[max(s - 1, 0), 1]
+        bx, by = pts[s, 0], pts[s, 1]
+        n = 1 if s == 0 else max(math.ceil(math.hypot(bx - ax, by - ay) / step_m), 1)
+        for k in range(1, n + 1):
+            if s == 0:
+                x, y = bx, by
+            else:
+                f = k / n
+                x = ax + (bx - ax) * f
+                y = ay + (by - ay) * f
+            r = math.floor((y - origin_y_m) / res_m)
+            c = math.floor((x - origin_x_m) / res_m)
+            if not (0 <= r < rows and 0 <= c < cols) or (r == last_r and c == last_c):
+                continue  # out of the window, or the cell just looked at
+            last_r, last_c = r, c
+            d2 = -1
+            for rr in range(max(r - reach, 0), min(r + reach, rows - 1) + 1):
+                for cc in range(max(c - reach, 0), min(c + reach, cols - 1) + 1):
+                    if values[rr, cc] >= threshold:
+                        e = (rr - r) * (rr - r) + (cc - c) * (cc - c)
+                        if d2 < 0 or e < d2:
+                            d2 = e
+            v = far if d2 < 0 else np.float32(min(math.sqrt(d2), range_cells)) * np.float32(res_m)
+            best = min(best, float(v))
+    return best
 
 
 def clipped_distance_cells(occupied: npt.NDArray[np.bool_], range_cells: float) -> npt.NDArray[np.float32]:

@@ -6,8 +6,8 @@ Shapira 1975, CACM 18), found with rotating calipers (Toussaint 1983, "Solving g
 rotating calipers", IEEE MELECON).
 
 Why by hand: shapely's `minimum_rotated_rectangle` works on one geometry per Python call (a scan has ~100
-clusters); one numba kernel does every cluster of a scan in one call, with a single integer sort that groups the
-points by cluster and orders each cluster for the hull (coordinates rounded to the millimetre).
+clusters); one numba kernel does every cluster of a scan in one call: a counting sort groups the points by cluster,
+then one integer sort per cluster orders its points for the hull (coordinates rounded to the millimetre).
 
 A box array is (K, 5) float64: x_m, y_m, length_m, width_m, yaw_rad in the frame of the points, with
 length >= width, length along yaw, yaw in (-pi/2, pi/2].
@@ -64,18 +64,25 @@ def _hull_sorted(px: npt.NDArray[np.float64], py: npt.NDArray[np.float64]) -> np
     repeated points."""
     n = px.shape[0]
     hull = np.empty(2 * n + 1, dtype=np.int64)
+    hx = np.empty(2 * n + 1)  # the hull's coordinates alongside: no double indirection in the inner test
+    hy = np.empty(2 * n + 1)
     k = 0
     for i in range(n):
-        while k >= 2 and _cross(px[hull[k - 2]], py[hull[k - 2]], px[hull[k - 1]], py[hull[k - 1]], px[i], py[i]) <= 0:
+        x, y = px[i], py[i]
+        while k >= 2 and _cross(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], x, y) <= 0:
             k -= 1
         hull[k] = i
+        hx[k] = x
+        hy[k] = y
         k += 1
     lower = k + 1
     for i in range(n - 2, -1, -1):
-        while k >= lower and _cross(px[hull[k - 2]], py[hull[k - 2]], px[hull[k - 1]], py[hull[k - 1]],
-                                    px[i], py[i]) <= 0:
+        x, y = px[i], py[i]
+        while k >= lower and _cross(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], x, y) <= 0:
             k -= 1
         hull[k] = i
+        hx[k] = x
+        hy[k] = y
         k += 1
     if k > 1:
         k -= 1  # the last point repeats the first
@@ -180,57 +187,67 @@ def _boxes_kernel(
     min_size_m: float,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     n = xyz.shape[0]
-    # One integer sort groups the points by cluster and orders each cluster by (x, y) for the hull: the key packs
-    # the label and x, y in millimetres (21 bits each: +-1 km), and the hull runs on those millimetre coordinates.
-    keys = np.empty(n, dtype=np.int64)
-    m = 0
-    for i in range(n):
-        if labels[i] >= 0:
-            xq = min(max(round(xyz[i, 0] * 1000.0), -_Q), _Q - 1) + _Q
-            yq = min(max(round(xyz[i, 1] * 1000.0), -_Q), _Q - 1) + _Q
-            keys[m] = (np.int64(labels[i]) << 42) | (np.int64(xq) << 21) | np.int64(yq)
-            m += 1
-    keys = _radix_sort(keys[:m])
+    # The points grouped by cluster (a counting sort by label), then each cluster sorted by (x, y) for the hull
+    # with one integer sort on x, y in millimetres packed into one key (the hull runs on those coordinates).
+    start = np.zeros(n_clusters + 1, dtype=np.int64)
     boxes = np.zeros((n_clusters, 5))
     heights = np.zeros(n_clusters)
-    top = np.empty(n_clusters)
-    top[:] = -np.inf
-    bottom = np.empty(n_clusters)
-    bottom[:] = np.inf
+    top = np.full(n_clusters, -np.inf)
+    bottom = np.full(n_clusters, np.inf)
     gsum = np.zeros(n_clusters)
-    cnt = np.zeros(n_clusters)
     for i in range(n):
         lab = labels[i]
         if lab >= 0:
+            start[lab + 1] += 1
             top[lab] = max(top[lab], xyz[i, 2])
             bottom[lab] = min(bottom[lab], xyz[i, 2])
             gsum[lab] += ground_z[i]
-            cnt[lab] += 1.0
+    for k in range(n_clusters):
+        start[k + 1] += start[k]
+    m = start[n_clusters]
+    fill = start[:-1].copy()
+    gx = np.empty(m, dtype=np.int64)
+    gy = np.empty(m, dtype=np.int64)
+    for i in range(n):
+        lab = labels[i]
+        if lab >= 0:
+            t = fill[lab]
+            gx[t] = min(max(round(xyz[i, 0] * 1000.0), -_Q), _Q - 1) + _Q
+            gy[t] = min(max(round(xyz[i, 1] * 1000.0), -_Q), _Q - 1) + _Q
+            fill[lab] = t + 1
     px = np.empty(m)
     py = np.empty(m)
-    mask = (np.int64(1) << 21) - 1
-    for t in range(m):
-        px[t] = ((keys[t] >> 21) & mask) - _Q
-        py[t] = (keys[t] & mask) - _Q
-    px *= 0.001
-    py *= 0.001
-    start = 0
     for k in range(n_clusters):
-        stop = start
-        while stop < m and (keys[stop] >> 42) == k:
-            stop += 1
-        if stop > start:
-            cx, cy, length, width, yaw = _rect_of(px[start:stop], py[start:stop], min_size_m)
-            boxes[k, 0] = cx
-            boxes[k, 1] = cy
-            boxes[k, 2] = length
-            boxes[k, 3] = width
-            boxes[k, 4] = yaw
-            heights[k] = top[k] - gsum[k] / cnt[k]
-        start = stop
+        s0, s1 = start[k], start[k + 1]
+        if s1 == s0:
+            continue
+        x0 = y0 = np.int64(2 * _Q)
+        y1 = np.int64(0)
+        for t in range(s0, s1):
+            x0 = min(x0, gx[t])
+            y0 = min(y0, gy[t])
+            y1 = max(y1, gy[t])
+        by = 0
+        while (np.int64(1) << by) <= y1 - y0:
+            by += 1
+        keys = np.empty(s1 - s0, dtype=np.int64)
+        for t in range(s0, s1):
+            keys[t - s0] = ((gx[t] - x0) << by) | (gy[t] - y0)
+        keys = _radix_sort(keys)
+        ymask = (np.int64(1) << by) - 1
+        for t in range(s1 - s0):
+            px[s0 + t] = ((keys[t] >> by) + x0 - _Q) * 0.001
+            py[s0 + t] = ((keys[t] & ymask) + y0 - _Q) * 0.001
+        cx, cy, length, width, yaw = _rect_of(px[s0:s1], py[s0:s1], min_size_m)
+        boxes[k, 0] = cx
+        boxes[k, 1] = cy
+        boxes[k, 2] = length
+        boxes[k, 3] = width
+        boxes[k, 4] = yaw
+        heights[k] = top[k] - gsum[k] / (s1 - s0)
     extents = np.zeros(n_clusters)
     for k in range(n_clusters):
-        if cnt[k] > 0.0:
+        if start[k + 1] > start[k]:
             extents[k] = top[k] - bottom[k]
     return boxes, heights, extents
 

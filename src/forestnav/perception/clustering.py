@@ -35,6 +35,15 @@ def _find(parent: npt.NDArray[np.int64], i: int) -> int:
     return i
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _floor_div(v: float, d: float) -> int:
+    """int(v // d), without the cost of Python's float floor division unless the rounded quotient is an integer
+    (only then may the exact quotient lie just below it)."""
+    t = v / d
+    q = math.floor(t)
+    return int(v // d) if q == t else q
+
+
 @numba.njit(cache=True, nogil=True)
 def _cluster_kernel(
     xyz: npt.NDArray[np.float64],
@@ -59,9 +68,9 @@ def _cluster_kernel(
     x0 = y0 = z0 = np.int64(2**62)
     y1 = z1 = -x0
     for i in range(n):
-        ix[i] = int(xyz[i, 0] // voxel_m)
-        iy[i] = int(xyz[i, 1] // voxel_m)
-        iz[i] = int(xyz[i, 2] // voxel_m)
+        ix[i] = _floor_div(xyz[i, 0], voxel_m)
+        iy[i] = _floor_div(xyz[i, 1], voxel_m)
+        iz[i] = _floor_div(xyz[i, 2], voxel_m)
         x0 = min(x0, ix[i])
         y0 = min(y0, iy[i])
         z0 = min(z0, iz[i])
@@ -144,6 +153,7 @@ def _cluster_kernel(
         # a partner lies within its tolerance, so at most ~tol farther: its tolerance is below tol_xy(r + 1 m)
         reach = max(tol_xy_min_m, tol_xy_per_m * (math.hypot(vx, vy) + 1.0))
         rad = int(-(-reach // h))  # ceil
+        ra = _find(parent, v)  # v's root, kept up to date through its unions below
         for dy in range(-rad, rad + 1):
             yy = gy[v] + dy
             if yy < 0 or yy >= ngy:
@@ -153,10 +163,10 @@ def _cluster_kernel(
                 if xx < 0 or xx >= ngx:
                     continue
                 c = yy * ngx + xx
-                for m in range(start[c], start[c + 1]):
+                for m in range(start[c + 1] - 1, start[c] - 1, -1):  # members ascend: stop at v
                     w = members[m]
                     if w <= v:
-                        continue
+                        break
                     t = max(txy[v], txy[w])
                     ex = cen[w, 0] - vx
                     ey = cen[w, 1] - vy
@@ -164,13 +174,13 @@ def _cluster_kernel(
                         continue
                     if abs(cen[w, 2] - vz) > max(tz[v], tz[w]):
                         continue
-                    a = _find(parent, v)
                     b = _find(parent, w)
-                    if a != b:
-                        if a < b:
-                            parent[b] = a
+                    if ra != b:
+                        if ra < b:
+                            parent[b] = ra
                         else:
-                            parent[a] = b
+                            parent[ra] = b
+                            ra = b
     # --- cluster sizes in points, size filter (the least size grows near the sensor), labels in order of first point
     size = np.zeros(nv, dtype=np.int64)
     root = np.empty(nv, dtype=np.int64)

@@ -66,13 +66,16 @@ def levelling_rotation(mount: SensorMount, roll_rad: float = 0.0, pitch_rad: flo
 @numba.njit(cache=True, nogil=True)
 def _level_crop_kernel(xyz: npt.NDArray[Any], rot: npt.NDArray[np.float64], r_min: float, r_max: float,
                        fwd: float, left: float, cy: float, sy: float, half_l: float,
-                       half_w: float) -> npt.NDArray[np.float64]:
+                       half_w: float) -> tuple[npt.NDArray[np.float64], bool]:
+    """(the kept points, levelled; whether every input coordinate is finite)."""
     n = xyz.shape[0]
     out = np.empty((n, 3))
     m = 0
+    finite = True
     r_min2, r_max2 = r_min * r_min, r_max * r_max
     for i in range(n):
         px, py, pz = float(xyz[i, 0]), float(xyz[i, 1]), float(xyz[i, 2])
+        finite &= math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)
         x = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz
         y = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz
         r2 = x * x + y * y
@@ -86,22 +89,43 @@ def _level_crop_kernel(xyz: npt.NDArray[Any], rot: npt.NDArray[np.float64], r_mi
         out[m, 1] = y
         out[m, 2] = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz
         m += 1
-    return out[:m].copy()
+    return out[:m], finite  # a view: a copy would cost as much again (and fresh pages)
+
+
+def _level_crop(xyz_m: npt.NDArray[Any], cfg: CloudConfig, roll_rad: float,
+                pitch_rad: float) -> tuple[npt.NDArray[np.float64], bool]:
+    """`level_and_crop`, and whether every coordinate of the cloud is finite (checked in the same pass)."""
+    m = cfg.mount
+    rot = levelling_rotation(m, roll_rad, pitch_rad)
+    pts, finite = _level_crop_kernel(np.ascontiguousarray(xyz_m), rot, cfg.min_range_m, cfg.max_range_m, m.fwd_m,
+                                     m.left_m, math.cos(m.yaw_rad), math.sin(m.yaw_rad),
+                                     0.5 * cfg.machine_length_m + cfg.self_crop_margin_m,
+                                     0.5 * cfg.machine_width_m + cfg.self_crop_margin_m)
+    return pts, bool(finite)
 
 
 def level_and_crop(xyz_m: npt.NDArray[Any], cfg: CloudConfig, roll_rad: float = 0.0,
                    pitch_rad: float = 0.0) -> npt.NDArray[np.float64]:
     """(M, 3) float64 points in the levelled sensor frame, without those nearer than min_range_m or farther than
     max_range_m (horizontal) or above the machine's own footprint (grown by self_crop_margin_m)."""
-    m = cfg.mount
-    rot = levelling_rotation(m, roll_rad, pitch_rad)
-    return _level_crop_kernel(np.ascontiguousarray(xyz_m), rot, cfg.min_range_m, cfg.max_range_m, m.fwd_m,
-                              m.left_m, math.cos(m.yaw_rad), math.sin(m.yaw_rad),
-                              0.5 * cfg.machine_length_m + cfg.self_crop_margin_m,
-                              0.5 * cfg.machine_width_m + cfg.self_crop_margin_m)
+    return _level_crop(xyz_m, cfg, roll_rad, pitch_rad)[0]
 
 
 def _reject_reason(cloud: Any, sensor_pose: Pose2D | None, roll_rad: float, pitch_rad: float) -> str | None:
+    """The first thing wrong with a scan, in the order of REJECT_REASONS; None when nothing is. The xyz values'
+    finiteness is left to the levelling kernel, which checks it as it goes, unless a later check fails (the
+    reason is then "xyz_non_finite" if they are not)."""
+    reason = _reject_reason_but_finite(cloud, sensor_pose, roll_rad, pitch_rad)
+    if reason is not None and reason not in _BEFORE_FINITE and not np.isfinite(cloud.xyz_m).all():
+        return "xyz_non_finite"
+    return reason
+
+
+_BEFORE_FINITE = ("not_a_cloud", "bad_time", "xyz_shape", "xyz_dtype")
+
+
+def _reject_reason_but_finite(cloud: Any, sensor_pose: Pose2D | None, roll_rad: float,
+                              pitch_rad: float) -> str | None:
     if not isinstance(cloud, PointCloud):
         return "not_a_cloud"
     if not isinstance(cloud.t_s, (int, float)) or not math.isfinite(cloud.t_s):
@@ -111,8 +135,6 @@ def _reject_reason(cloud: Any, sensor_pose: Pose2D | None, roll_rad: float, pitc
         return "xyz_shape"
     if xyz.dtype not in (np.float32, np.float64):
         return "xyz_dtype"
-    if not np.isfinite(xyz).all():
-        return "xyz_non_finite"
     ring = cloud.ring
     if not isinstance(ring, np.ndarray) or ring.shape != (xyz.shape[0],):
         return "ring_shape"
@@ -185,11 +207,15 @@ class CloudPipeline:
         if reason is not None:
             self.stats.rejected[reason] += 1
             return None
-        st = self.stats
         xyz = cloud.xyz_m
+        pts, finite = _level_crop(xyz, self.cfg, roll_rad, pitch_rad)
+        if not finite:
+            self.stats.rejected["xyz_non_finite"] += 1
+            return None
+        st = self.stats
         st.scans += 1
         st.points_in += xyz.shape[0]
-        det, det_h, det_ext = self._detect(xyz, roll_rad, pitch_rad)
+        det, det_h, det_ext = self._detect_levelled(xyz.shape[0], pts)
         self.last_detections, self.last_detection_heights = det, det_h
         out, hts = self.tracker.update(float(cloud.t_s), det, det_h, sensor_pose,
                                        instant=det_ext >= self.cfg.instant_extent_m)
@@ -208,21 +234,20 @@ class CloudPipeline:
 
     def _detect(self, xyz_m: npt.NDArray[Any], roll_rad: float,
                 pitch_rad: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        return self._detect_levelled(xyz_m.shape[0], level_and_crop(xyz_m, self.cfg, roll_rad, pitch_rad))
+
+    def _detect_levelled(self, n_in: int, pts: npt.NDArray[np.float64]
+                         ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         cfg, st = self.cfg, self.stats
-        pts = level_and_crop(xyz_m, cfg, roll_rad, pitch_rad)
-        st.points_cropped += int(xyz_m.shape[0] - pts.shape[0])
+        st.points_cropped += int(n_in - pts.shape[0])
         if pts.shape[0] == 0:
             return np.zeros((0, 5)), np.zeros(0), np.zeros(0)
-        g = ground.ground_height(pts, cell_m=cfg.ground_cell_m, half_extent_m=cfg.max_range_m,
-                                 max_slope_rad=cfg.max_slope_rad, seed_tol_m=cfg.ground_seed_tol_m,
-                                 cone_cells=cfg.ground_cone_cells, fit_cells=cfg.ground_fit_cells,
-                                 plane_tol_m=cfg.ground_plane_tol_m, band_m=cfg.ground_band_m)
-        above = pts[:, 2] - g
-        obstacle = above > cfg.ground_threshold_m
-        st.ground_points += int(obstacle.size - np.count_nonzero(obstacle))
-        obstacle &= above <= cfg.max_height_m
-        obs_pts = pts[obstacle]
-        obs_g = g[obstacle]
+        obs_pts, obs_g, n_ground = ground.split_obstacles(
+            pts, threshold_m=cfg.ground_threshold_m, max_height_m=cfg.max_height_m, cell_m=cfg.ground_cell_m,
+            half_extent_m=cfg.max_range_m, max_slope_rad=cfg.max_slope_rad, seed_tol_m=cfg.ground_seed_tol_m,
+            cone_cells=cfg.ground_cone_cells, fit_cells=cfg.ground_fit_cells, plane_tol_m=cfg.ground_plane_tol_m,
+            band_m=cfg.ground_band_m)
+        st.ground_points += n_ground
         st.obstacle_points += obs_pts.shape[0]
         cl = clustering.cluster_points(obs_pts, voxel_m=cfg.voxel_m, tol_xy_min_m=cfg.tol_xy_min_m,
                                        tol_xy_per_m=cfg.tol_xy_per_m, tol_z_min_m=cfg.tol_z_min_m,

@@ -25,6 +25,7 @@ import numpy.typing as npt
 from forestnav.core.types import Pose2D
 
 HALF_PI = 0.5 * math.pi
+SMALL_ASSOCIATION = 64  # track-detection pairs up to which association runs on plain floats, beyond in numpy
 
 
 @dataclass(frozen=True)
@@ -167,14 +168,18 @@ class BoxTracker:
         self._last_t_s = t_s
         dt = max(dt, 0.0)
 
-        # detections into the tracking frame
+        # detections into the tracking frame (as Python floats: a scan has a handful, numpy per box costs more)
+        rows: list[list[float]] = det.tolist()
+        hl: list[float] = hts.tolist()
+        nl: list[bool] = now.tolist()
         if sensor_pose is not None:
             c, s = math.cos(sensor_pose.yaw_rad), math.sin(sensor_pose.yaw_rad)
-            dx = sensor_pose.x_m + c * det[:, 0] - s * det[:, 1]
-            dy = sensor_pose.y_m + s * det[:, 0] + c * det[:, 1]
-            dyaw = det[:, 4] + sensor_pose.yaw_rad
+            px, py, pyaw = sensor_pose.x_m, sensor_pose.y_m, sensor_pose.yaw_rad
+            dx = [px + c * b[0] - s * b[1] for b in rows]
+            dy = [py + s * b[0] + c * b[1] for b in rows]
+            dyaw = [b[4] + pyaw for b in rows]
         else:
-            dx, dy, dyaw = det[:, 0].copy(), det[:, 1].copy(), det[:, 4].copy()
+            dx, dy, dyaw = [b[0] for b in rows], [b[1] for b in rows], [b[4] for b in rows]
 
         for tr in self.tracks:  # predict
             tr.x_m += tr.vx_mps * dt
@@ -182,7 +187,7 @@ class BoxTracker:
             if tr.misses > cfg.max_coast_scans:  # out of sight: assume it stands still
                 tr.vx_mps = tr.vy_mps = 0.0
 
-        matched_det = self._associate(dx, dy, det[:, 2])
+        matched_det = self._associate(dx, dy, [b[2] for b in rows])
         window_mask = (1 << cfg.confirm_window) - 1
         for ti, tr in enumerate(self.tracks):
             k = matched_det[ti]
@@ -192,7 +197,7 @@ class BoxTracker:
                 continue
             tr.history |= 1
             tr.misses = 0
-            tr.confirmed = tr.confirmed or bool(now[k])
+            tr.confirmed = tr.confirmed or nl[k]
             rx, ry = dx[k] - tr.x_m, dy[k] - tr.y_m
             tr.x_m += cfg.position_gain * rx
             tr.y_m += cfg.position_gain * ry
@@ -205,19 +210,19 @@ class BoxTracker:
                 if sp > cfg.max_speed_mps:
                     tr.vx_mps *= cfg.max_speed_mps / sp
                     tr.vy_mps *= cfg.max_speed_mps / sp
-            ln, wd, yw = _closest_form(float(det[k, 2]), float(det[k, 3]), float(dyaw[k]), tr.yaw_rad)
+            ln, wd, yw = _closest_form(rows[k][2], rows[k][3], dyaw[k], tr.yaw_rad)
             g = cfg.shape_gain
             tr.length_m += g * (ln - tr.length_m)
             tr.width_m += g * (wd - tr.width_m)
             tr.yaw_rad = _wrap(tr.yaw_rad + g * (yw - tr.yaw_rad))
-            tr.height_m += g * (float(hts[k]) - tr.height_m)
+            tr.height_m += g * (hl[k] - tr.height_m)
 
-        taken = set(int(k) for k in matched_det if k >= 0)
-        for k in range(det.shape[0]):
+        taken = set(k for k in matched_det if k >= 0)
+        for k in range(len(rows)):
             if k not in taken:
-                ln, wd, yw = _box_form(float(det[k, 2]), float(det[k, 3]), float(dyaw[k]))
-                self.tracks.append(Track(self._next_id, float(dx[k]), float(dy[k]), 0.0, 0.0, ln, wd, yw,
-                                         float(hts[k]), 1, 0, bool(now[k]), float(t_s)))
+                ln, wd, yw = _box_form(rows[k][2], rows[k][3], dyaw[k])
+                self.tracks.append(Track(self._next_id, dx[k], dy[k], 0.0, 0.0, ln, wd, yw, hl[k], 1, 0, nl[k],
+                                         float(t_s)))
                 self._next_id += 1
 
         kept: list[Track] = []
@@ -236,28 +241,36 @@ class BoxTracker:
         self.tracks = kept
         return self._report(sensor_pose)
 
-    def _associate(self, dx: npt.NDArray[np.float64], dy: npt.NDArray[np.float64],
-                   dlen: npt.NDArray[np.float64]) -> list[int]:
+    def _associate(self, dx: list[float], dy: list[float], dlen: list[float]) -> list[int]:
         """Detection index per track (-1: none): gated pairs taken greedily by increasing centre distance."""
-        nt, nd = len(self.tracks), dx.shape[0]
+        nt, nd = len(self.tracks), len(dx)
         out = [-1] * nt
         if nt == 0 or nd == 0:
             return out
-        tx = np.array([t.x_m for t in self.tracks])
-        ty = np.array([t.y_m for t in self.tracks])
-        tl = np.array([t.length_m for t in self.tracks])
-        dist = np.hypot(tx[:, None] - dx[None, :], ty[:, None] - dy[None, :])
-        gate = self.config.gate_min_m + self.config.gate_size_factor * np.maximum(tl[:, None], dlen[None, :])
-        ti, di = np.nonzero(dist <= gate)
-        if ti.size == 0:
-            return out
-        order = np.lexsort((di, ti, dist[ti, di]))  # distance, then older track, then earlier detection
-        det_used = np.zeros(nd, dtype=bool)
-        for o in order:
-            t, d = int(ti[o]), int(di[o])
-            if out[t] < 0 and not det_used[d]:
-                out[t] = d
-                det_used[d] = True
+        gmin, gf = self.config.gate_min_m, self.config.gate_size_factor
+        pairs: list[tuple[float, int, int]] = []
+        if nt * nd <= SMALL_ASSOCIATION:  # a few boxes: plain floats beat numpy's per-call cost
+            for ti, t in enumerate(self.tracks):
+                for di in range(nd):
+                    dist = math.hypot(t.x_m - dx[di], t.y_m - dy[di])
+                    if dist <= gmin + gf * max(t.length_m, dlen[di]):
+                        pairs.append((dist, ti, di))
+            pairs.sort()  # distance, then older track, then earlier detection
+        else:  # the same pairs and order, in numpy (a dense forest: a hundred tracks and boxes)
+            tx = np.array([t.x_m for t in self.tracks])
+            ty = np.array([t.y_m for t in self.tracks])
+            tl = np.array([t.length_m for t in self.tracks])
+            ax, ay, al = np.array(dx), np.array(dy), np.array(dlen)
+            dist_a = np.hypot(tx[:, None] - ax[None, :], ty[:, None] - ay[None, :])
+            gate = gmin + gf * np.maximum(tl[:, None], al[None, :])
+            ti_a, di_a = np.nonzero(dist_a <= gate)
+            order = np.lexsort((di_a, ti_a, dist_a[ti_a, di_a]))
+            pairs = [(0.0, int(ti_a[o]), int(di_a[o])) for o in order]
+        det_used = [False] * nd
+        for _, t_i, d_i in pairs:
+            if out[t_i] < 0 and not det_used[d_i]:
+                out[t_i] = d_i
+                det_used[d_i] = True
         return out
 
     def _report(self, sensor_pose: Pose2D | None) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:

@@ -20,6 +20,7 @@ facing up a slope the machine's pitch is negative.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Literal, overload
 
@@ -66,19 +67,34 @@ def sensor_pose(x_m: float, y_m: float, yaw_rad: float, roll_rad: float, pitch_r
     world-from-body = Rz(yaw) Ry(pitch) Rx(roll); body-from-sensor likewise from the mount's angles.
     """
     r_wb = rotation_zyx(yaw_rad, pitch_rad, roll_rad)
-    r_bs = rotation_zyx(mount.yaw_rad, mount.pitch_rad, mount.roll_rad)
-    origin = np.array([x_m, y_m, ground_z_m]) + r_wb @ np.array([mount.fwd_m, mount.left_m, mount.up_m])
+    r_bs, offset = _mount_frame(mount.yaw_rad, mount.pitch_rad, mount.roll_rad, mount.fwd_m, mount.left_m, mount.up_m)
+    origin = np.array([x_m, y_m, ground_z_m]) + r_wb @ offset
     return origin, r_wb @ r_bs
+
+
+@functools.lru_cache(maxsize=8)
+def _mount_frame(yaw_rad: float, pitch_rad: float, roll_rad: float, fwd_m: float, left_m: float,
+                 up_m: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """body-from-sensor rotation and the sensor's offset in the body frame: one pair per mount, read-only (the
+    simulator asks for them at every scan and frame)."""
+    r_bs = rotation_zyx(yaw_rad, pitch_rad, roll_rad)
+    offset = np.array([fwd_m, left_m, up_m])
+    r_bs.flags.writeable = False
+    offset.flags.writeable = False
+    return r_bs, offset
 
 
 def ground_plane_under(x_m: float, y_m: float, yaw_rad: float, roll_rad: float, pitch_rad: float,
                        ground_z_m: float) -> tuple[float, float, float]:
     """(z0, gx, gy) of the plane z = z0 + gx*x + gy*y through (x, y, ground_z) that the machine's tracks lie
     on: its normal is the body z axis. Pass it to `Scene.with_ground` / `Vlp16Model.set_ground`."""
-    n = rotation_zyx(yaw_rad, pitch_rad, roll_rad)[:, 2]
-    if n[2] <= 1e-6:
+    cy, sy = math.cos(yaw_rad), math.sin(yaw_rad)  # the third column of rotation_zyx, without the matrix
+    cp, sp = math.cos(pitch_rad), math.sin(pitch_rad)
+    cr, sr = math.cos(roll_rad), math.sin(roll_rad)
+    n0, n1, n2 = cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr
+    if n2 <= 1e-6:
         raise ValueError(f"roll {roll_rad} and pitch {pitch_rad} rad leave no ground plane under the machine")
-    gx, gy = -n[0] / n[2], -n[1] / n[2]
+    gx, gy = -n0 / n2, -n1 / n2
     return float(ground_z_m - gx * x_m - gy * y_m), float(gx), float(gy)
 
 
