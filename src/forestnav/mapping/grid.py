@@ -325,12 +325,15 @@ class OccupancyGrid:
 
 
 @numba.njit(cache=True, nogil=True)
-def _path_min(dist_m: npt.NDArray[np.float32], pts: npt.NDArray[np.float64], step_m: float, origin_x_m: float,
-              origin_y_m: float, res_m: float) -> float:
-    """Least `dist_m` over the cells of the polyline's samples in the window (inf: none in it): its first vertex,
-    then each segment's ceil(length / step_m) (at least 1) evenly spaced points up to its end vertex."""
-    rows, cols = dist_m.shape
-    best = math.inf
+def _path_cells(pts: npt.NDArray[np.float64], step_m: float, origin_x_m: float, origin_y_m: float, res_m: float,
+                rows: int, cols: int) -> npt.NDArray[np.int64]:
+    """(K, 2) row, col of the polyline's samples that fall in the window, in order: its first vertex, then each
+    segment's ceil(length / step_m) (at least 1) evenly spaced points up to its end vertex."""
+    total = 1
+    for s in range(1, pts.shape[0]):
+        total += max(math.ceil(math.hypot(pts[s, 0] - pts[s - 1, 0], pts[s, 1] - pts[s - 1, 1]) / step_m), 1)
+    out = np.empty((total, 2), dtype=np.int64)
+    k_out = 0
     for s in range(pts.shape[0]):
         ax, ay = pts[max(s - 1, 0), 0], pts[max(s - 1, 0), 1]
         bx, by = pts[s, 0], pts[s, 1]
@@ -345,7 +348,19 @@ def _path_min(dist_m: npt.NDArray[np.float32], pts: npt.NDArray[np.float64], ste
             r = math.floor((y - origin_y_m) / res_m)
             c = math.floor((x - origin_x_m) / res_m)
             if 0 <= r < rows and 0 <= c < cols:
-                best = min(best, float(dist_m[r, c]))
+                out[k_out, 0], out[k_out, 1] = r, c
+                k_out += 1
+    return out[:k_out]
+
+
+@numba.njit(cache=True, nogil=True)
+def _path_min(dist_m: npt.NDArray[np.float32], pts: npt.NDArray[np.float64], step_m: float, origin_x_m: float,
+              origin_y_m: float, res_m: float) -> float:
+    """Least `dist_m` over the cells of the polyline's samples in the window (`_path_cells`; inf: none in it)."""
+    rows, cols = dist_m.shape
+    best = math.inf
+    for rc in _path_cells(pts, step_m, origin_x_m, origin_y_m, res_m, rows, cols):
+        best = min(best, float(dist_m[rc[0], rc[1]]))
     return best
 
 
@@ -359,31 +374,20 @@ def _path_min_occupied(values: npt.NDArray[np.uint8], threshold: int, pts: npt.N
     far = np.float32(range_cells) * np.float32(res_m)
     best = math.inf
     last_r = last_c = -1
-    for s in range(pts.shape[0]):
-        ax, ay = pts[max(s - 1, 0), 0], pts[max(s - 1, 0), 1]
-        bx, by = pts[s, 0], pts[s, 1]
-        n = 1 if s == 0 else max(math.ceil(math.hypot(bx - ax, by - ay) / step_m), 1)
-        for k in range(1, n + 1):
-            if s == 0:
-                x, y = bx, by
-            else:
-                f = k / n
-                x = ax + (bx - ax) * f
-                y = ay + (by - ay) * f
-            r = math.floor((y - origin_y_m) / res_m)
-            c = math.floor((x - origin_x_m) / res_m)
-            if not (0 <= r < rows and 0 <= c < cols) or (r == last_r and c == last_c):
-                continue  # out of the window, or the cell just looked at
-            last_r, last_c = r, c
-            d2 = -1
-            for rr in range(max(r - reach, 0), min(r + reach, rows - 1) + 1):
-                for cc in range(max(c - reach, 0), min(c + reach, cols - 1) + 1):
-                    if values[rr, cc] >= threshold:
-                        e = (rr - r) * (rr - r) + (cc - c) * (cc - c)
-                        if d2 < 0 or e < d2:
-                            d2 = e
-            v = far if d2 < 0 else np.float32(min(math.sqrt(d2), range_cells)) * np.float32(res_m)
-            best = min(best, float(v))
+    for rc in _path_cells(pts, step_m, origin_x_m, origin_y_m, res_m, rows, cols):
+        r, c = rc[0], rc[1]
+        if r == last_r and c == last_c:
+            continue  # the cell just looked at
+        last_r, last_c = r, c
+        d2 = -1
+        for rr in range(max(r - reach, 0), min(r + reach, rows - 1) + 1):
+            for cc in range(max(c - reach, 0), min(c + reach, cols - 1) + 1):
+                if values[rr, cc] >= threshold:
+                    e = (rr - r) * (rr - r) + (cc - c) * (cc - c)
+                    if d2 < 0 or e < d2:
+                        d2 = e
+        v = far if d2 < 0 else np.float32(min(math.sqrt(d2), range_cells)) * np.float32(res_m)
+        best = min(best, float(v))
     return best
 
 

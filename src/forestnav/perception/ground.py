@@ -437,8 +437,25 @@ def _ground_kernel(xyz: npt.NDArray[np.float64], cell_m: float, half_extent_m: f
     return g, out, out_g, n_ground
 
 
-def ground_height(
-    xyz_m: npt.NDArray[np.float64],
+def ground_height(xyz_m: npt.NDArray[np.float64], **ground: Any) -> npt.NDArray[np.float64]:
+    """Local ground height (metres, levelled frame) under each of the (N, 3) points.
+
+    Cells of `cell_m` cover the square of half side `half_extent_m` about the sensor (points outside are
+    binned into the border cells). `max_slope_rad` is the steepest terrain expected (the seed cone, with slack
+    `seed_tol_m`, over `cone_cells` cells about each cell; and the plane's cap); planes are fitted to the seeds
+    within at most `fit_cells` cells; a seed more than `plane_tol_m` above the plane of the seeds more than `band_m`
+    nearer or farther than it is dropped.
+    """
+    args = _kernel_args(**ground)  # an unknown parameter is refused on an empty cloud too
+    pts = np.ascontiguousarray(xyz_m, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"xyz_m must be (N, 3), got {pts.shape}")
+    if pts.shape[0] == 0:
+        return np.zeros(0)
+    return _ground_kernel(pts, *args, math.inf, math.inf)[0]
+
+
+def _kernel_args(
     *,
     cell_m: float = 0.5,
     half_extent_m: float = 30.0,
@@ -449,23 +466,10 @@ def ground_height(
     plane_tol_m: float = 0.1,
     band_m: float = 0.75,
     ridge_m2: float = 0.01,
-) -> npt.NDArray[np.float64]:
-    """Local ground height (metres, levelled frame) under each of the (N, 3) points.
-
-    Cells of `cell_m` cover the square of half side `half_extent_m` about the sensor (points outside are
-    binned into the border cells). `max_slope_rad` is the steepest terrain expected (the seed cone, with slack
-    `seed_tol_m`, over `cone_cells` cells about each cell; and the plane's cap); planes are fitted to the seeds
-    within at most `fit_cells` cells; a seed more than `plane_tol_m` above the plane of the seeds more than `band_m`
-    nearer or farther than it is dropped.
-    """
-    pts = np.ascontiguousarray(xyz_m, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"xyz_m must be (N, 3), got {pts.shape}")
-    if pts.shape[0] == 0:
-        return np.zeros(0)
-    rise = math.tan(max_slope_rad)
-    return _ground_kernel(pts, float(cell_m), float(half_extent_m), rise, float(seed_tol_m), int(cone_cells),
-                          int(fit_cells), float(plane_tol_m), float(band_m), float(ridge_m2), math.inf, math.inf)[0]
+) -> tuple[float, float, float, float, int, int, float, float, float]:
+    """The ground parameters (`ground_height`'s docstring; these defaults) as the kernel takes them."""
+    return (float(cell_m), float(half_extent_m), math.tan(max_slope_rad), float(seed_tol_m), int(cone_cells),
+            int(fit_cells), float(plane_tol_m), float(band_m), float(ridge_m2))
 
 
 def remove_ground(
@@ -479,33 +483,20 @@ def remove_ground(
 
 
 def split_obstacles(
-    xyz_m: npt.NDArray[np.float64],
-    *,
-    threshold_m: float = 0.15,
-    max_height_m: float = math.inf,
-    cell_m: float = 0.5,
-    half_extent_m: float = 30.0,
-    max_slope_rad: float = math.radians(30.0),
-    seed_tol_m: float = 0.05,
-    cone_cells: int = 2,
-    fit_cells: int = 6,
-    plane_tol_m: float = 0.1,
-    band_m: float = 0.75,
-    ridge_m2: float = 0.01,
+    xyz_m: npt.NDArray[np.float64], *, threshold_m: float = 0.15, max_height_m: float = math.inf, **ground: Any
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int]:
     """(obstacle points (K, 3), the ground height under each (K,), number of ground points) of (N, 3) points in
     one call: an obstacle point lies more than `threshold_m` and at most `max_height_m` above the local ground
     (`ground_height`'s parameters), a ground point at most `threshold_m` above it; points higher than
     `max_height_m` are neither (canopy). The same as `remove_ground` and masking, without the intermediate arrays.
     """
+    args = _kernel_args(**ground)
     pts = np.ascontiguousarray(xyz_m, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"xyz_m must be (N, 3), got {pts.shape}")
     if pts.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0), 0
-    _, obs, g, n_ground = _ground_kernel(pts, float(cell_m), float(half_extent_m), math.tan(max_slope_rad),
-                                         float(seed_tol_m), int(cone_cells), int(fit_cells), float(plane_tol_m),
-                                         float(band_m), float(ridge_m2), float(threshold_m), float(max_height_m))
+    _, obs, g, n_ground = _ground_kernel(pts, *args, float(threshold_m), float(max_height_m))
     return obs, g, int(n_ground)
 
 
