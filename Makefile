@@ -30,8 +30,10 @@ lint: $(VENV)/.installed-test
 typecheck: $(VENV)/.installed-test
 	$(BIN)/mypy src
 
+# Both cores, a test file per worker; then, alone, the tests that run processes against each other in real time.
 unit: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	$(BIN)/python -m pytest -n 2 --dist loadfile -m "not realtime"
+	$(BIN)/python -m pytest -m realtime
 
 # ROS 1 is built for Debian's /usr/bin/python3: its tests run in a venv made from it that sees the
 # system's rospy and message packages (--system-site-packages), with forestnav installed on top.

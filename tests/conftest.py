@@ -34,3 +34,23 @@ def data_dir() -> Path:
         if (cand / "gnss").is_dir():
             return cand / "gnss"
     pytest.skip("shared/data recordings not found")
+
+
+# Modules whose tests run processes against each other in real time (a simulated machine and drive, a browser on
+# the dashboard): `make test` runs them on their own after the rest (`-m realtime`), so that a test on the other
+# core cannot starve their timing (the link watchdog, the staleness timeouts)
+REALTIME_MODULES = frozenset({
+    "runtime/test_drive_hil.py", "commands/test_drive.py", "commands/test_sim_machine.py",
+    "actuation/test_calibrate_drive_machine.py", "dashboard/test_machine.py", "dashboard/test_dashboard.py",
+})  # fmt: skip
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "realtime: runs processes in real time; make test runs these alone")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        rel = Path(str(item.fspath)).resolve().relative_to(ROOT / "tests").as_posix()
+        if rel in REALTIME_MODULES:
+            item.add_marker(pytest.mark.realtime)
