@@ -65,6 +65,26 @@ def test_a_failed_run_still_reports_its_coverage() -> None:
     assert 0.0 < s["coverage_pct"] < 40.0 and s["worked_m2"] > 5.0  # about 8 m of the first line in 10 s
 
 
+def test_a_failed_run_whose_coverage_cannot_be_measured_keeps_its_own_error_and_summary(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import forestnav.sim.runner as runner
+
+    def fail(tick: object, pose: object) -> None:
+        if getattr(tick, "t_s", 0.0) >= 2.0:
+            raise RuntimeError("sink failed")
+
+    def broken(*args: object) -> None:
+        raise ValueError("no raster")
+
+    monkeypatch.setattr(runner, "trace_coverage", broken)
+    with pytest.raises(RuntimeError, match="sink failed") as err:
+        runner.simulate(load_scenario(SC / "square.yaml"), seed=1, on_tick=fail)
+    s = err.value.partial_result.summary  # type: ignore[attr-defined]
+    assert s["error"] == "RuntimeError: sink failed" and s["distance_m"] > 0.5
+    assert all(s[k] is None for k in COVERAGE_KEYS)
+
+
 def test_same_scenario_and_seed_give_the_same_run(capsys: pytest.CaptureFixture[str]) -> None:
     a = run_json(capsys, str(SC / "square.yaml"), "--seed", "1")
     b = run_json(capsys, str(SC / "square.yaml"), "--seed", "1")

@@ -54,6 +54,7 @@ Rings = tuple[FloatArray, ...]  # one polygon: its outer ring, then its holes; e
 CELL_M = 0.05  # raster cell side: 5 cm, a twenty-fourth of the 1.2 m tool
 MAX_CELLS = 4_000_000  # a larger extent gets coarser cells (100 m x 100 m at 5 cm; 5 ha at 11 cm): 24 MB at most
 MIN_STEP_M = 1e-4  # a step in which neither end of the tool line moves this much is the machine standing
+COVERAGE_KEYS = ("coverage_pct", "uncovered_m2", "overlap_pct", "worked_m2")  # the run contract's, in order
 MAX_PASSES = 65535  # a uint16 pass count saturates here
 
 
@@ -346,8 +347,7 @@ class Coverage:
 
     def keys(self) -> dict[str, float | None]:
         """The run summary's coverage keys, in the contract's order."""
-        return {"coverage_pct": self.coverage_pct, "uncovered_m2": self.uncovered_m2,
-                "overlap_pct": self.overlap_pct, "worked_m2": self.worked_m2}  # fmt: skip
+        return {k: getattr(self, k) for k in COVERAGE_KEYS}
 
 
 def _packed(polygons: Sequence[Rings]) -> tuple[FloatArray, FloatArray, npt.NDArray[np.int64], npt.NDArray[np.int64]]:

@@ -22,7 +22,7 @@ import numpy as np
 from forestnav.assembly import assemble
 from forestnav.config.profile import MachineProfile
 from forestnav.core.types import EStop, Measurement, Pose2D, Segment, TrackLevels
-from forestnav.coverage.measure import Coverage, run_coverage
+from forestnav.coverage.measure import COVERAGE_KEYS, Coverage, run_coverage
 from forestnav.loop import ControlLoop
 from forestnav.metrics import MetricsRecorder, finite_or_none, holds_forward
 from forestnav.navigator import Navigator, Tick
@@ -225,7 +225,7 @@ def simulate(
     ]
     error: BaseException | None = None
 
-    def summary(cov: Coverage) -> dict[str, Any]:
+    def summary(cov: Coverage | None) -> dict[str, Any]:
         out: dict[str, Any] = {
             "scenario": scenario.name,
             "controller": profile.controller,
@@ -245,7 +245,8 @@ def simulate(
             "min_person_distance_m": finite_or_none(metrics.min_person_distance_m),
             "unsafe_events": metrics.unsafe_events,
             "stops": dict(sorted(metrics.stops.items())),
-            **cov.keys(),  # coverage_pct, uncovered_m2, overlap_pct, worked_m2: the contract's next keys
+            # coverage_pct, uncovered_m2, overlap_pct, worked_m2: the contract's next keys (None: not measured)
+            **(cov.keys() if cov is not None else dict.fromkeys(COVERAGE_KEYS)),
             "align_timeouts": sum(1 for e in nav.mission.events if e.kind == "align_timeout"),
             "replans": nav.replans,
             "link_bytes_lost": plant.link.bytes_lost if plant.link is not None else None,
@@ -259,8 +260,13 @@ def simulate(
             out["error"] = f"{type(error).__name__}: {error}"
         return out
 
-    def result() -> RunResult:
-        cov = trace_coverage(scenario, profile, scorer.trace)
+    def result(*, partial: bool = False) -> RunResult:
+        try:
+            cov = trace_coverage(scenario, profile, scorer.trace)
+        except Exception:
+            if not partial:
+                raise
+            cov = None  # a failed run's summary is still written, and its own error is the one raised
         return RunResult(summary(cov), scorer.trace, scenario, segments, profile, cov)
 
     try:
@@ -272,7 +278,7 @@ def simulate(
             plant.advance()
     except BaseException as err:
         error = err
-        err.partial_result = result()  # type: ignore[attr-defined]
+        err.partial_result = result(partial=True)  # type: ignore[attr-defined]
         raise
     return result()
 
