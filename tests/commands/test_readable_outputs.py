@@ -44,6 +44,12 @@ def test_the_text_summary_shows_unsafe_events_and_notes() -> None:
     assert "cross-track: mean 1.2 cm, max 5.0 cm, p95 4.0 cm" in text
 
 
+def test_a_completed_mission_with_a_skipped_goal_says_so() -> None:
+    text = format_summary(_summary(completed=True, goals_reached=2, goals_total=3, goals_skipped=1))
+    assert "completed yes: 2/3 goals (1 skipped as unreachable), 0 collisions" in text
+    assert "skipped" not in format_summary(_summary(goals_skipped=0))
+
+
 def test_cross_track_is_n_a_when_nothing_was_driven() -> None:
     text = format_summary(_summary(distance_m=0.008, cte_mean_m=0.0, cte_max_m=0.0, cte_p95_m=0.0))
     assert "cross-track: mean n/a, max n/a, p95 n/a" in text

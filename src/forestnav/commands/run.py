@@ -64,7 +64,8 @@ def format_summary(s: dict[str, Any]) -> str:
 
     lines = [
         f"scenario {s['scenario']}: controller {s['controller']}, planner {s['planner']}, seed {s['seed']}",
-        f"  completed {'yes' if s['completed'] else 'NO'}: {s['goals_reached']}/{s['goals_total']} goals,"
+        f"  completed {'yes' if s['completed'] else 'NO'}: {s['goals_reached']}/{s['goals_total']} goals"
+        f"{f' ({n} skipped as unreachable)' if (n := s.get('goals_skipped')) else ''},"
         f" {s['collisions']} collisions, {s['distance_m']:.1f} m in {s['sim_time_s']:.1f} s"
         f" (wall {s['wall_time_s']:.2f} s)",
         f"  cross-track: mean {cm(s['cte_mean_m'])}, max {cm(s['cte_max_m'])}, p95 {cm(s['cte_p95_m'])}",
